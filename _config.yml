@@ -1,0 +1,72 @@
+# Jupyter Book 1.x configuration (Sphinx-based). Build: make book
+title: "lfdtext: Robot Learning from Demonstration"
+author: "the lfdtext developers"
+copyright: "2026, the lfdtext developers"
+logo: ""
+only_build_toc_files: true
+exclude_patterns:
+  - _build
+  - .venv
+  - data
+  - tests
+  - benchmarks
+  - lfdtext
+  - "**/.ipynb_checkpoints"
+  - README.md
+
+execute:
+  execute_notebooks: force
+  timeout: 1200
+  allow_errors: false
+  stderr_output: remove-warn
+
+parse:
+  myst_enable_extensions:
+    - amsmath
+    - dollarmath
+    - colon_fence
+    - deflist
+    - substitution
+
+bibtex_bibfiles:
+  - book/references.bib
+
+repository:
+  url: https://github.com/lfdtext/lfdtext
+  path_to_book: .
+  branch: main
+
+html:
+  use_issues_button: false
+  use_repository_button: false
+  use_edit_page_button: false
+  extra_footer: ""
+  home_page_in_navbar: true
+
+launch_buttons:
+  notebook_interface: classic
+  binderhub_url: ""
+  thebe: false
+
+sphinx:
+  extra_extensions:
+    - sphinx.ext.autodoc
+    - sphinx.ext.napoleon
+    - sphinx.ext.autosummary
+    - sphinx.ext.viewcode
+  config:
+    mathjax_path: ../mathjax/tex-mml-chtml.js
+    html_extra_path: ["book/_extra"]
+    math_numfig: true
+    numfig: true
+    math_eqref_format: "({number})"
+    bibtex_reference_style: author_year
+    autodoc_typehints: description
+    autodoc_member_order: bysource
+    napoleon_numpy_docstring: true
+    napoleon_google_docstring: false
+    autosummary_generate: false
+    nb_execution_show_tb: true
+    nb_merge_streams: true
+    suppress_warnings: ["mystnb.unknown_mime_type"]
+    html_show_sourcelink: false

@@ -1,0 +1,31 @@
+# Table of contents (Jupyter Book 1.x)
+format: jb-book
+root: book/intro
+parts:
+  - caption: The robot
+    chapters:
+      - file: notebooks/robot
+      - file: notebooks/rigid_body_dynamics
+  - caption: "Part I: Gaussian mixtures"
+    chapters:
+      - file: notebooks/gmm
+      - file: notebooks/gmr
+  - caption: "Part II: Quantum-statistical GMR"
+    chapters:
+      - file: notebooks/density_matrices
+      - file: notebooks/qgmr
+      - file: notebooks/qgmr_experiments
+  - caption: "Part III: Learning inverse dynamics"
+    chapters:
+      - file: notebooks/gaussian_processes
+      - file: notebooks/multitask_gp
+  - caption: "Part IV: Writing Chinese characters"
+    chapters:
+      - file: notebooks/writing_segmentation
+      - file: notebooks/dmp_strokes
+      - file: notebooks/writing_new_characters
+  - caption: Reference
+    chapters:
+      - file: book/reproducing
+      - file: book/api
+      - file: book/bibliography

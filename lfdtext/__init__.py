@@ -1,0 +1,13 @@
+"""lfdtext: robot learning from demonstration, the package behind the book.
+
+The models follow scikit-learn's estimator contract (``fit`` returns ``self``,
+fitted attributes end in ``_``, parameters are set in ``__init__`` only).
+"""
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from lfdtext.mixture import GMM
+from lfdtext.gmr import GMR
+
+__all__ = ["GMM", "GMR", "__version__"]

@@ -1,0 +1,103 @@
+"""The built book, opened in headless Chromium: every page loads offline, its
+mathematics is typeset by the vendored MathJax, and its figures are shown."""
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _toc_files() -> list[str]:
+    toc = yaml.safe_load((ROOT / "_toc.yml").read_text(encoding="utf-8"))
+    files = [toc["root"]]
+
+    def walk(entries):
+        for e in entries or []:
+            if "file" in e:
+                files.append(e["file"])
+            walk(e.get("sections"))
+
+    for part in toc.get("parts", []):
+        walk(part.get("chapters"))
+    walk(toc.get("chapters"))
+    return files
+
+
+PAGES = _toc_files()
+
+_STATE_JS = r"""
+const maths = Array.from(document.querySelectorAll('.math'));
+const imgs = Array.from(document.querySelectorAll('article img, main img'));
+const res = performance.getEntriesByType('resource').map(r => r.name);
+return {
+  ready: document.readyState,
+  mathjax: typeof window.MathJax !== 'undefined' && !!window.MathJax.startup,
+  n_math: maths.length,
+  n_typeset: maths.filter(m => m.querySelector('mjx-container')).length,
+  n_merror: document.querySelectorAll('mjx-merror').length,
+  n_img: imgs.length,
+  bad_img: imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.getAttribute('src')),
+  remote: res.filter(u => /^https?:/.test(u)),
+  title: document.title,
+  text_len: (document.querySelector('main') || document.body).innerText.length,
+};
+"""
+
+
+def _load(browser, path: Path) -> dict:
+    browser.get(path.as_uri())
+    deadline = time.time() + 60
+    state = browser.execute_script(_STATE_JS)
+    while time.time() < deadline:
+        state = browser.execute_script(_STATE_JS)
+        if state["ready"] == "complete" and state["n_typeset"] == state["n_math"] \
+                and not state["bad_img"]:
+            break
+        time.sleep(0.5)
+    return state
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_page_renders(browser, html_dir, page):
+    path = html_dir / (page + ".html")
+    assert path.is_file(), f"{page} was not built ({path} missing)"
+    source = path.read_text(encoding="utf-8")
+    remote_tags = re.findall(
+        r'<(?:script|img|iframe)\b[^>]*\bsrc="(https?://[^"]+)"'
+        r'|<link\b[^>]*rel="stylesheet"[^>]*href="(https?://[^"]+)"', source)
+    assert not remote_tags, f"{page}: loads remote resources {remote_tags}"
+    state = _load(browser, path)
+    assert state["text_len"] > 200, f"{page}: page body is (nearly) empty"
+    assert not state["remote"], f"{page}: fetched remote resources {state['remote']}"
+    if state["n_math"]:
+        assert state["mathjax"], f"{page}: MathJax did not load"
+        assert state["n_typeset"] == state["n_math"], (
+            f"{page}: only {state['n_typeset']} of {state['n_math']} formulas typeset"
+        )
+        assert state["n_merror"] == 0, f"{page}: MathJax reported {state['n_merror']} errors"
+    assert not state["bad_img"], f"{page}: images not shown: {state['bad_img']}"
+
+
+def test_chapters_have_figures_and_maths(browser, html_dir):
+    """Every notebook chapter shows at least one figure and typesets equations."""
+    for page in PAGES:
+        if not page.startswith("notebooks/"):
+            continue
+        state = _load(browser, html_dir / (page + ".html"))
+        assert state["n_img"] >= 1, f"{page}: no figure on the page"
+        assert state["n_math"] >= 1, f"{page}: no mathematics on the page"
+
+
+def test_bibliography_and_api_pages(browser, html_dir):
+    bib = _load(browser, html_dir / "book" / "bibliography.html")
+    assert bib["text_len"] > 500
+    src = (html_dir / "book" / "bibliography.html").read_text(encoding="utf-8")
+    assert "Chatzis" in src and "Yeung" in src
+    api = (html_dir / "book" / "api.html").read_text(encoding="utf-8")
+    for name in ("lfdtext.mixture.GMM", "lfdtext.gmr.GMR", "lfdtext.datasets.load_sarcos"):
+        assert name in api, f"API page lacks {name}"
