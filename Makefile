@@ -10,7 +10,6 @@ SYSSTAMP := $(VENV)/.sysdeps
 SYSTEM_PACKAGES := chromium chromium-driver libosmesa6 libegl-mesa0 libgl1-mesa-dri fonts-wqy-microhei
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
-export MPLBACKEND ?= Agg
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
 .PHONY: all book test unit nbval book-strict browser bench sysdeps venv clean
@@ -52,7 +51,7 @@ test: sysdeps $(STAMP)
 	$(MAKE) --no-print-directory unit nbval book-strict browser
 
 unit:
-	$(PY) -m pytest tests --ignore=tests/browser -q -p no:cacheprovider
+	MPLBACKEND=Agg $(PY) -m pytest tests --ignore=tests/browser -q -p no:cacheprovider
 
 nbval:
 	$(PY) -m pytest --nbval-lax notebooks -q -p no:cacheprovider

@@ -54,7 +54,7 @@ def test_hanzi_unknown():
 
 def test_iiwa_model_files():
     urdf = datasets.iiwa_urdf_path()
-    assert urdf.name == "model.urdf" and "BSD" in urdf.read_text()[:4000]
+    assert urdf.name == "model.urdf" and "Redistribution and use" in urdf.read_text()[:4000]
     assert (datasets.iiwa_model_dir() / "meshes" / "link_7.obj").is_file()
 
 

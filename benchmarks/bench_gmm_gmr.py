@@ -1,0 +1,143 @@
+"""Speed of lfdtext.GMM / lfdtext.GMR against scikit-learn and the gmr library.
+
+Run with ``python benchmarks/bench_gmm_gmr.py`` (about a minute). Every
+reference is timed in the same run, on the same data, and only ratios
+(ours / reference) are compared with the targets:
+
+1. GMM fit, N=5000, D=6, K=10, exactly 100 EM iterations (tol=0) for both,
+   both seeded by k-means++: ours / sklearn ``GaussianMixture``  (target <= 1).
+2. GMR batch predict of 10^4 points: ours / ``gmr.GMM.predict``  (target <= 1).
+3. GMR prediction for one point, median over many calls:
+   ``gmr`` / ours  (target >= 40x faster).
+
+Both sides run with BLAS/OpenMP limited to one thread (``threadpoolctl``),
+so that on a shared machine thread oversubscription does not favour either.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+
+def _best_of_pair(fn_a, fn_b, repeat: int) -> tuple[float, float]:
+    """Best wall time of two functions, timed alternately (shared-machine noise
+    then affects both alike)."""
+    best_a = best_b = np.inf
+    for _ in range(repeat):
+        for fn, slot in ((fn_a, 0), (fn_b, 1)):
+            t0 = time.perf_counter()
+            fn()
+            dt = time.perf_counter() - t0
+            if slot == 0:
+                best_a = min(best_a, dt)
+            else:
+                best_b = min(best_b, dt)
+    return best_a, best_b
+
+
+def _median_pair(fn_a, fn_b, calls: int, ratio: int) -> tuple[float, float]:
+    """Median time per call of ``fn_a`` (``ratio`` calls per round) and ``fn_b``
+    (one call per round), interleaved over ``calls`` rounds."""
+    ta = np.empty(calls * ratio)
+    tb = np.empty(calls)
+    for j in range(calls):
+        for r in range(ratio):
+            t0 = time.perf_counter()
+            fn_a()
+            ta[j * ratio + r] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fn_b()
+        tb[j] = time.perf_counter() - t0
+    return float(np.median(ta)), float(np.median(tb))
+
+
+def _data(n: int, d: int, k: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(scale=4.0, size=(k, d))
+    labels = rng.integers(k, size=n)
+    mix = rng.normal(size=(k, d, d)) * 0.5
+    return centres[labels] + np.einsum("nde,ne->nd", mix[labels], rng.normal(size=(n, d)))
+
+
+def main() -> dict[str, float]:
+    """Run the three benchmarks, print a table and return the ratios."""
+    import gmr as gmr_lib
+    from sklearn.exceptions import ConvergenceWarning as SkConvergenceWarning
+    from sklearn.mixture import GaussianMixture
+
+    from lfdtext import GMM, GMR
+    from lfdtext.mixture import ConvergenceWarning
+
+    X = _data(5000, 6, 10)
+    rows = []
+
+    # 1. EM fit with a fixed number of iterations.
+    def ours_fit():
+        GMM(10, max_iter=100, tol=0.0, init="kmeans++", random_state=0).fit(X)
+
+    def sk_fit():
+        GaussianMixture(10, max_iter=100, tol=0.0, init_params="k-means++",
+                        reg_covar=1e-6, random_state=0).fit(X)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        warnings.simplefilter("ignore", SkConvergenceWarning)
+        ours_fit(), sk_fit()  # warm-up
+        t_ours, t_sk = _best_of_pair(ours_fit, sk_fit, 3)
+        gmm = GMM(10, max_iter=100, tol=0.0, random_state=0).fit(X)
+    rows.append(("GMM fit 5000x6, K=10, 100 it", "sklearn", t_ours, t_sk, t_ours / t_sk,
+                 "<= 1"))
+
+    # 2. Batch prediction: condition on 3 dims, predict the other 3.
+    in_idx, out_idx = [0, 1, 2], [3, 4, 5]
+    model = GMR.from_gmm(gmm, in_idx, out_idx)
+    ref = gmr_lib.GMM(10, priors=gmm.weights_, means=gmm.means_,
+                      covariances=gmm.covariances_, random_state=0)
+    Xq = _data(10_000, 6, 10, seed=1)[:, in_idx]
+    diff = np.abs(model.predict(Xq) - ref.predict(np.array(in_idx), Xq)).max()
+    t_ours, t_ref = _best_of_pair(lambda: model.predict(Xq),
+                                  lambda: ref.predict(np.array(in_idx), Xq), 9)
+    rows.append(("GMR predict, 10^4 points", "gmr", t_ours, t_ref, t_ours / t_ref, "<= 1"))
+
+    # 3. One point at a time.
+    x = Xq[0]
+    x2 = Xq[:1]
+    idx = np.array(in_idx)
+    for _ in range(200):
+        model.predict_one(x)
+    t_one, t_ref1 = _median_pair(lambda: model.predict_one(x), lambda: ref.predict(idx, x2),
+                                 1500, 3)
+    t_one_batch, t_ref1b = _median_pair(lambda: model.predict(x2), lambda: ref.predict(idx, x2),
+                                        1000, 2)
+    rows.append(("GMR one point: predict_one", "gmr", t_one, t_ref1, t_one / t_ref1,
+                 "<= 1/40"))
+    rows.append(("GMR one point: predict((1,D))", "gmr", t_one_batch, t_ref1b,
+                 t_one_batch / t_ref1b, "(info)"))
+
+    print(f"max |ours - gmr| over the batch: {diff:.2e}")
+    print(f"{'benchmark':34s} {'reference':9s} {'ours':>11s} {'reference':>11s} "
+          f"{'ours/ref':>9s} {'target':>8s}")
+    for name, refname, a, b, r, target in rows:
+        print(f"{name:34s} {refname:9s} {a * 1e3:9.4f}ms {b * 1e3:9.4f}ms {r:9.4f} {target:>8s}")
+    ratios = {
+        "gmm_fit_ours_over_sklearn": rows[0][4],
+        "gmr_batch_ours_over_gmr": rows[1][4],
+        "gmr_one_point_gmr_over_ours": 1.0 / rows[2][4],
+        "gmr_one_point_batch_api_gmr_over_ours": 1.0 / rows[3][4],
+    }
+    print(f"ratio gmm_fit ours/sklearn = {ratios['gmm_fit_ours_over_sklearn']:.3f} (target <= 1)")
+    print(f"ratio gmr_batch ours/gmr = {ratios['gmr_batch_ours_over_gmr']:.3f} (target <= 1)")
+    print(f"ratio gmr_one_point speed-up gmr/ours = {ratios['gmr_one_point_gmr_over_ours']:.1f}x "
+          "(target >= 40x)")
+    print("ratio gmr_one_point via predict((1,D)) speed-up gmr/ours = "
+          f"{ratios['gmr_one_point_batch_api_gmr_over_ours']:.1f}x (info)")
+    return ratios
+
+
+if __name__ == "__main__":
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        main()

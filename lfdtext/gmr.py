@@ -1,0 +1,412 @@
+"""Gaussian mixture regression: a GMM on ``[x, y]`` turned into a regressor.
+
+Split every component of a joint GMM into an input block ``i`` and an output
+block ``o``. Conditioning component ``k`` on ``x`` gives a Gaussian over ``y``
+whose mean is an affine function of ``x``,
+
+.. math::
+
+    m_k(x) = A_k x + b_k, \\qquad A_k = \\Sigma_{oi,k}\\Sigma_{ii,k}^{-1}, \\qquad
+    b_k = \\mu_{o,k} - A_k \\mu_{i,k},
+
+with the fixed covariance ``S_k = Sigma_oo,k - A_k Sigma_io,k``. The
+conditional density of ``y`` is the mixture ``sum_k h_k(x) N(y | m_k(x), S_k)``
+with input-space responsibilities
+
+.. math::
+
+    h_k(x) = \\frac{\\pi_k \\mathcal N(x\\mid\\mu_{i,k},\\Sigma_{ii,k})}
+                  {\\sum_j \\pi_j \\mathcal N(x\\mid\\mu_{i,j},\\Sigma_{ii,j})},
+
+so GMR predicts with a soft switch between local linear models
+(Ghahramani & Jordan, 1994; Calinon, 2016; Munzer et al., 2017, eq. 19):
+``E[y | x] = sum_k h_k(x) m_k(x)``.
+
+Two covariance summaries are offered by :meth:`GMR.predict` with
+``return_cov=True`` (chosen by the ``cov_type`` parameter):
+
+``"exact"``
+    the covariance of the conditional mixture (law of total covariance),
+    ``sum_k h_k (S_k + m_k m_k^T) - m m^T``;
+``"phi2"``
+    ``sum_k h_k^2 S_k``, the form of eq. (6) in Chatzis et al. (2012), which
+    treats the prediction as the linear combination ``sum_k h_k y_k`` of
+    independent per-component predictions. It ignores the spread of the
+    local means and is never larger than ``sum_k h_k S_k``.
+
+All arrays that do not depend on the query (``A_k``, ``b_k``, ``S_k``, the
+Cholesky factors of ``Sigma_ii,k`` and the log normalisers) are computed once,
+when the model is fitted or built, so :meth:`GMR.predict_one` costs a handful
+of small numpy operations.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from lfdtext.base import BaseEstimator, check_is_fitted
+from lfdtext.gaussian import cholesky_factors
+from lfdtext.mixture import GMM, _triangular_inverse
+from lfdtext.persistence import json_safe_params, load_model, save_model
+from lfdtext.validation import check_array, check_consistent_rows, check_indices
+
+__all__ = ["GMR"]
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+_COV_TYPES = ("exact", "phi2")
+
+
+class GMR(BaseEstimator):
+    """Gaussian mixture regression (GMM on the joint data, then conditioning).
+
+    Parameters
+    ----------
+    n_components : int
+        Number of Gaussian components of the joint GMM.
+    n_init, max_iter, tol, reg_covar, init, random_state
+        Passed to :class:`lfdtext.GMM` when fitting the joint model.
+    cov_type : {"exact", "phi2"}, default "exact"
+        Which covariance :meth:`predict` returns with ``return_cov=True``:
+        the exact covariance of the conditional mixture, or the
+        ``sum_k h_k^2 S_k`` form of Chatzis et al. (2012), eq. (6).
+
+    Attributes
+    ----------
+    gmm_ : GMM
+        The joint mixture.
+    in_idx_, out_idx_ : ndarray of int
+        Dimensions of ``gmm_`` used as inputs and outputs.
+    n_features_in_ : int
+        Input dimension ``D_in``.
+    n_outputs_ : int
+        Output dimension ``D_out``.
+    local_models_ : tuple of ndarray
+        ``(A, b)`` with ``A`` of shape (K, D_out, D_in) and ``b`` of shape
+        (K, D_out): component ``k`` predicts ``A[k] @ x + b[k]``.
+    conditional_covariances_ : ndarray of shape (K, D_out, D_out)
+        ``S_k``, the covariance of ``y`` given ``x`` within component ``k``.
+    output_1d_ : bool
+        True when ``Y`` was 1-D at fit time; :meth:`predict` then returns
+        1-D means.
+
+    Notes
+    -----
+    :meth:`predict_one` is the lean path for control loops (a few
+    microseconds); :meth:`predict` is vectorised over points (a loop runs
+    over components only). Subclasses that only change the prediction
+    weights (as :class:`lfdtext.quantum.QGMR` does) override ``_log_h``
+    (normalised log weights, (N, K)) and reuse the precomputed arrays set by
+    ``_setup``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfdtext import GMR
+    >>> rng = np.random.default_rng(0)
+    >>> x = rng.uniform(0, 1, 300)
+    >>> y = np.sin(2 * np.pi * x) + 0.05 * rng.normal(size=300)
+    >>> model = GMR(6, n_init=2, max_iter=500, random_state=0).fit(x, y)
+    >>> model.predict([0.25, 0.75]).round(1)
+    array([ 1., -1.])
+    """
+
+    def __init__(self, n_components: int, *, n_init: int = 1, max_iter: int = 100,
+                 tol: float = 1e-6, reg_covar: float = 1e-6, init: str = "kmeans++",
+                 random_state: Any = None, cov_type: str = "exact") -> None:
+        self.n_components = n_components
+        self.n_init = n_init
+        self.max_iter = max_iter
+        self.tol = tol
+        self.reg_covar = reg_covar
+        self.init = init
+        self.random_state = random_state
+        self.cov_type = cov_type
+
+    # ------------------------------------------------------------ building
+    def _check_cov_type(self) -> str:
+        if not isinstance(self.cov_type, str) or self.cov_type not in _COV_TYPES:
+            raise ValueError(f"cov_type must be one of {list(_COV_TYPES)}, got {self.cov_type!r}")
+        return self.cov_type
+
+    def _gmm_params(self) -> dict[str, Any]:
+        p = self.get_params()
+        p.pop("cov_type")
+        return p
+
+    def fit(self, X: Any, Y: Any) -> "GMR":
+        """Fit the joint GMM on ``[X, Y]`` and precompute the local models.
+
+        Parameters
+        ----------
+        X : array_like of shape (N, D_in) or (N,)
+            Inputs; a 1-D array is one input column.
+        Y : array_like of shape (N, D_out) or (N,)
+            Outputs; a 1-D array is one output column, and then
+            :meth:`predict` returns 1-D means.
+
+        Returns
+        -------
+        GMR
+            ``self``, fitted.
+        """
+        self._check_cov_type()
+        Xa = check_array(X, "X", ndim=(1, 2))
+        Ya = check_array(Y, "Y", ndim=(1, 2))
+        output_1d = Ya.ndim == 1
+        if Xa.ndim == 1:
+            Xa = Xa[:, None]
+        if Ya.ndim == 1:
+            Ya = Ya[:, None]
+        check_consistent_rows(X=Xa, Y=Ya)
+        gmm = GMM(**self._gmm_params()).fit(np.hstack([Xa, Ya]))
+        d_in, d_out = Xa.shape[1], Ya.shape[1]
+        self._setup(gmm, np.arange(d_in), np.arange(d_in, d_in + d_out))
+        self.output_1d_ = bool(output_1d)
+        return self
+
+    @classmethod
+    def from_gmm(cls, gmm: GMM, in_idx: Any, out_idx: Any, *,
+                 cov_type: str = "exact") -> "GMR":
+        """A regressor from an existing (fitted or hand-built) GMM.
+
+        Parameters
+        ----------
+        gmm : GMM
+            A fitted GMM (or one made by :meth:`GMM.from_parameters`); it is
+            copied.
+        in_idx : sequence of int
+            Dimensions of ``gmm`` to condition on (the inputs, in this order).
+        out_idx : sequence of int
+            Dimensions to predict (in this order); must not overlap
+            ``in_idx``. Dimensions in neither are marginalised out.
+        cov_type : {"exact", "phi2"}, default "exact"
+
+        Returns
+        -------
+        GMR
+        """
+        if not isinstance(gmm, GMM):
+            raise TypeError(f"gmm must be a lfdtext.GMM, got {type(gmm).__name__}")
+        check_is_fitted(gmm, "weights_")
+        d = gmm.n_features_in_
+        i = check_indices(in_idx, "in_idx", d)
+        o = check_indices(out_idx, "out_idx", d)
+        if np.intersect1d(i, o).size:
+            raise ValueError(
+                f"in_idx and out_idx must not share dimensions, both hold "
+                f"{np.intersect1d(i, o).tolist()}"
+            )
+        params = gmm.get_params()
+        params["n_components"] = int(gmm.weights_.shape[0])
+        model = cls(**params, cov_type=cov_type)
+        model._check_cov_type()
+        model._setup(copy.deepcopy(gmm), i, o)
+        model.output_1d_ = False
+        return model
+
+    def _setup(self, gmm: GMM, in_idx: np.ndarray, out_idx: np.ndarray) -> None:
+        """Precompute everything that does not depend on the query point."""
+        i, o = np.asarray(in_idx, dtype=np.intp), np.asarray(out_idx, dtype=np.intp)
+        S = gmm.covariances_
+        S_ii = S[:, i][:, :, i]
+        S_oi = S[:, o][:, :, i]
+        S_oo = S[:, o][:, :, o]
+        mu_i = gmm.means_[:, i].copy()
+        mu_o = gmm.means_[:, o].copy()
+        k, d_in, d_out = mu_i.shape[0], i.size, o.size
+
+        L = cholesky_factors(S_ii, "covariances")  # S_ii = L L^T
+        Linv = _triangular_inverse(L)
+        P = np.ascontiguousarray(np.swapaxes(Linv, 1, 2))  # S_ii^{-1} = P P^T
+        W = Linv @ np.swapaxes(S_oi, 1, 2)                  # L^-1 S_io, (K, D_in, D_out)
+        A = np.swapaxes(P @ W, 1, 2)                        # (L^-T L^-1 S_io)^T = S_oi S_ii^-1
+        cond = S_oo - np.swapaxes(W, 1, 2) @ W
+        cond = 0.5 * (cond + np.swapaxes(cond, 1, 2))
+        b = mu_o - np.einsum("koi,ki->ko", A, mu_i)
+        log_norm = (np.log(gmm.weights_)
+                    - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
+                    - 0.5 * d_in * _LOG_2PI)
+
+        self.gmm_ = gmm
+        self.in_idx_ = i
+        self.out_idx_ = o
+        self.n_features_in_ = int(d_in)
+        self.n_outputs_ = int(d_out)
+        self.local_models_ = (A, b)
+        self.conditional_covariances_ = cond
+        self.input_cholesky_ = L
+        self.log_normalisers_ = log_norm
+
+        # Arrays of the batch path.
+        self._P = P
+        self._Pmu = np.einsum("kd,kde->ke", mu_i, P)          # (K, D_in)
+        self._At = np.ascontiguousarray(np.swapaxes(A, 1, 2))  # (K, D_in, D_out)
+        self._S_flat = cond.reshape(k, d_out * d_out)
+        # Arrays of the one-point path: one matrix-vector product gives both
+        # the whitened inputs z_k = P_k^T (x - mu_k) and the local means.
+        Pt = np.swapaxes(P, 1, 2).reshape(k * d_in, d_in)
+        self._W1 = np.ascontiguousarray(np.vstack([Pt, A.reshape(k * d_out, d_in)]))
+        self._c1 = np.concatenate([-self._Pmu.reshape(-1), b.reshape(-1)])
+        self._G1 = np.kron(np.eye(k), np.full((1, d_in), -0.5))  # (K, K*D_in) block sums
+        self._nz = k * d_in
+        self._k = k
+
+    # ------------------------------------------------------------ prediction
+    def _check_X(self, X: Any) -> np.ndarray:
+        check_is_fitted(self, "gmm_")
+        Xa = check_array(X, "X", ndim=(1, 2))
+        if Xa.ndim == 1:
+            if self.n_features_in_ != 1:
+                raise ValueError(
+                    f"X must be 2-D with {self.n_features_in_} columns (a 1-D X is only "
+                    "accepted for one input dimension; use predict_one for a single point)"
+                )
+            Xa = Xa[:, None]
+        if Xa.shape[1] != self.n_features_in_:
+            raise ValueError(
+                f"X must have {self.n_features_in_} column(s), got {Xa.shape[1]} (shape {Xa.shape})"
+            )
+        return Xa
+
+    def _log_h(self, X: np.ndarray) -> np.ndarray:
+        """Normalised log responsibilities ``log h_k(x_n)``; shape (N, K)."""
+        y = np.matmul(X, self._P)                       # (K, N, D_in)
+        y -= self._Pmu[:, None, :]
+        lp = self.log_normalisers_ - 0.5 * np.einsum("knd,knd->nk", y, y)
+        top = lp.max(axis=1, keepdims=True)
+        lost = ~np.isfinite(top[:, 0])
+        if np.any(lost):  # overflow for astronomically far inputs: equal weights
+            lp[lost] = 0.0
+            top[lost] = 0.0
+        lp -= top
+        return lp - np.log(np.exp(lp).sum(axis=1, keepdims=True))
+
+    def responsibilities(self, X: Any) -> np.ndarray:
+        """Input-space responsibilities ``h_k(x_n)``; shape (N, K), rows sum to one."""
+        return np.exp(self._log_h(self._check_X(X)))
+
+    def log_responsibilities(self, X: Any) -> np.ndarray:
+        """``log h_k(x_n)``, computed in the log domain; shape (N, K)."""
+        return self._log_h(self._check_X(X))
+
+    def _local_means(self, X: np.ndarray) -> np.ndarray:
+        """``A_k x_n + b_k`` for all components; shape (K, N, D_out)."""
+        M = np.matmul(X, self._At)
+        M += self.local_models_[1][:, None, :]
+        return M
+
+    def predict(self, X: Any, return_cov: bool = False
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Conditional mean ``E[y | x]`` (and covariance) for every row of ``X``.
+
+        Parameters
+        ----------
+        X : array_like of shape (N, D_in), or (N,) when ``D_in == 1``
+        return_cov : bool, default False
+            Also return covariances of shape (N, D_out, D_out), of the kind
+            chosen by ``cov_type`` (see the module docstring).
+
+        Returns
+        -------
+        mean : ndarray of shape (N, D_out), or (N,) if ``Y`` was 1-D at fit
+        cov : ndarray of shape (N, D_out, D_out), only with ``return_cov``
+        """
+        Xa = self._check_X(X)
+        H = np.exp(self._log_h(Xa))                     # (N, K)
+        M = self._local_means(Xa)                       # (K, N, D_out)
+        mean = np.einsum("nk,kno->no", H, M)
+        out_mean = mean[:, 0] if self.output_1d_ else mean
+        if not return_cov:
+            return out_mean
+        n, d = Xa.shape[0], self.n_outputs_
+        if self._check_cov_type() == "exact":
+            cov = (H @ self._S_flat).reshape(n, d, d)
+            cov += np.einsum("nk,kno,knp->nop", H, M, M)
+            cov -= mean[:, :, None] * mean[:, None, :]
+        else:
+            cov = ((H * H) @ self._S_flat).reshape(n, d, d)
+        cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
+        return out_mean, cov
+
+    def predict_one(self, x: Any, return_cov: bool = False
+                    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Fast prediction for a single input point.
+
+        Skips most input checking (only the length of ``x`` and, on failure,
+        its finiteness are checked) and uses precomputed stacked matrices: one
+        matrix-vector product yields all whitened inputs and local means.
+
+        Parameters
+        ----------
+        x : array_like of shape (D_in,)
+        return_cov : bool, default False
+
+        Returns
+        -------
+        mean : ndarray of shape (D_out,)
+            Always 1-D, also when ``Y`` was 1-D at fit time.
+        cov : ndarray of shape (D_out, D_out), only with ``return_cov``
+        """
+        try:
+            W1 = self._W1
+        except AttributeError:
+            check_is_fitted(self, "gmm_")
+            raise
+        xv = np.asarray(x, dtype=np.float64)
+        if xv.shape != (self.n_features_in_,):
+            if xv.size != self.n_features_in_:
+                raise ValueError(
+                    f"x must hold {self.n_features_in_} value(s), got shape {xv.shape}"
+                )
+            xv = xv.reshape(-1)
+        v = W1 @ xv
+        v += self._c1
+        z = v[: self._nz]
+        lp = self._G1 @ (z * z)
+        lp += self.log_normalisers_
+        top = lp.max()
+        if not math.isfinite(top):
+            if not np.all(np.isfinite(xv)):
+                raise ValueError("x contains NaN or infinity")
+            lp[:] = 0.0
+            top = 0.0
+        h = np.exp(lp - top)
+        h /= h.sum()
+        M = v[self._nz:].reshape(self._k, self.n_outputs_)
+        mean = h @ M
+        if not return_cov:
+            return mean
+        d = self.n_outputs_
+        if self._check_cov_type() == "exact":
+            cov = (h @ self._S_flat).reshape(d, d) + (M.T * h) @ M - np.outer(mean, mean)
+        else:
+            cov = ((h * h) @ self._S_flat).reshape(d, d)
+        return mean, 0.5 * (cov + cov.T)
+
+    # ------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the fitted model to ``path`` (a plain ``.npz``)."""
+        check_is_fitted(self, "gmm_")
+        arrays = {"gmm_" + k: v for k, v in self.gmm_._state_arrays().items()}
+        arrays["in_idx"] = self.in_idx_
+        arrays["out_idx"] = self.out_idx_
+        arrays["output_1d"] = np.array(self.output_1d_)
+        params = {
+            "estimator": json_safe_params(self.get_params()),
+            "gmm": json_safe_params(self.gmm_.get_params()),
+        }
+        save_model(path, "GMR", arrays, params)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "GMR":
+        """Read a model written by :meth:`save`; raises ValueError for other kinds."""
+        arrays, params = load_model(path, "GMR")
+        gmm = GMM._from_state(arrays, params["gmm"], prefix="gmm_")
+        model = cls(**params["estimator"])
+        model._setup(gmm, arrays["in_idx"], arrays["out_idx"])
+        model.output_1d_ = bool(arrays["output_1d"])
+        return model
