@@ -68,5 +68,11 @@ sphinx:
     autosummary_generate: false
     nb_execution_show_tb: true
     nb_merge_streams: true
+    nb_render_markdown_format: myst
     suppress_warnings: ["mystnb.unknown_mime_type"]
     html_show_sourcelink: false
+    # No intersphinx offline: Python cross-references to numpy/scipy types
+    # (and numpydoc type phrases such as "ndarray of shape (N, D)") cannot
+    # resolve, so only the py domain is exempt from nitpicky mode.
+    nitpick_ignore_regex:
+      - ["py:.*", ".*"]

@@ -9,5 +9,8 @@ __version__ = "0.1.0"
 
 from lfdtext.mixture import GMM
 from lfdtext.gmr import GMR
+from lfdtext.quantum import QGMM, QGMR
+from lfdtext.dmp import DMP
+from lfdtext.gp import GPR, MultiTaskGP, nmse
 
-__all__ = ["GMM", "GMR", "__version__"]
+__all__ = ["DMP", "GPR", "MultiTaskGP", "nmse", "GMM", "GMR", "QGMM", "QGMR", "__version__"]

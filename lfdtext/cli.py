@@ -42,6 +42,26 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_write(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    from lfdtext.writing import write_text
+
+    t0 = time.perf_counter()
+    try:
+        gen, plan = write_text(args.text, args.html, verbose=True)
+    except ValueError as exc:
+        print(f"lfdtext write: {exc}", file=sys.stderr)
+        return 2
+    from lfdtext.writing import character_distance
+
+    for g in gen:
+        m, M = character_distance(g)
+        print(f"{g.char}: {len(g.strokes)} strokes, distance to the medians mean {m:.2f} %, max {M:.2f} % of the box")
+    where = f", animation in {args.html}" if args.html else ""
+    print(f"wrote {len(gen)} character(s) in {time.perf_counter() - t0:.1f} s{where}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lfdtext", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -52,6 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--full", action="store_true", help="run at the paper's full scale")
     sp.add_argument("--out", default=None, help="output folder (default reproduce/CHAPTER/SCALE)")
     sp.set_defaults(func=_cmd_reproduce)
+    sp = sub.add_parser("write", help="let the iiwa write characters from the learned strokes")
+    sp.add_argument("text", help="characters to write (any of the 9,574 in data/hanzi)")
+    sp.add_argument("--html", default=None, help="save the meshcat animation to this file")
+    sp.set_defaults(func=_cmd_write)
     return p
 
 

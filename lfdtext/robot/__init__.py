@@ -34,12 +34,18 @@ __all__ = [
     "MujocoArm",
     "TrackingResult",
     "animate",
+    "embed",
+    "meshcat_visualizer",
+    "animation_dir",
 ]
 
 _LAZY = {
     "MujocoArm": "lfdtext.robot.simulation",
     "TrackingResult": "lfdtext.robot.simulation",
     "animate": "lfdtext.robot.animation",
+    "embed": "lfdtext.robot.animation",
+    "meshcat_visualizer": "lfdtext.robot.animation",
+    "animation_dir": "lfdtext.robot.animation",
 }
 
 

@@ -1,6 +1,7 @@
 """Headless-Chromium fixtures for checking the built book (run after the build)."""
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -8,7 +9,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-HTML = ROOT / "_build" / "html"
+HTML = Path(os.environ.get("LFDTEXT_BOOK_HTML", ROOT / "_build" / "html"))
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,7 @@
 mathematics is typeset by the vendored MathJax, and its figures are shown."""
 from __future__ import annotations
 
+import os
 import re
 import time
 from pathlib import Path
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(os.environ.get("LFDTEXT_BOOK_ROOT", Path(__file__).resolve().parents[2]))
 
 
 def _toc_files() -> list[str]:
@@ -43,6 +44,7 @@ return {
   n_img: imgs.length,
   bad_img: imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.getAttribute('src')),
   remote: res.filter(u => /^https?:/.test(u)),
+  frames: Array.from(document.querySelectorAll('iframe[src]')).map(f => f.getAttribute('src')),
   title: document.title,
   text_len: (document.querySelector('main') || document.body).innerText.length,
 };
@@ -81,6 +83,9 @@ def test_page_renders(browser, html_dir, page):
         )
         assert state["n_merror"] == 0, f"{page}: MathJax reported {state['n_merror']} errors"
     assert not state["bad_img"], f"{page}: images not shown: {state['bad_img']}"
+    for src in state["frames"]:
+        target = (path.parent / src.split("#")[0]).resolve()
+        assert target.is_file(), f"{page}: embedded page {src} is missing from the built book"
 
 
 def test_chapters_have_figures_and_maths(browser, html_dir):

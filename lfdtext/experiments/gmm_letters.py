@@ -1,0 +1,388 @@
+"""Gaussian mixture models of handwritten letters (the "Gaussian mixture models" chapter).
+
+Each demonstration of a letter is a sequence of pen positions ``(x(t), y(t))``
+sampled every 0.01 s. Stacking ``(t, x, y)`` over all demonstrations of a
+letter gives a cloud of points in three dimensions whose density a GMM
+describes. This module fits such GMMs and measures three things:
+
+* the EM log-likelihood per iteration (it must never decrease);
+* the final log-likelihood reached from different initialisations
+  (k-means++ seeding with k-means, plain k-means, random) over many seeds;
+* BIC and AIC against the number of components ``K`` and the ``K`` each picks,
+  also as a function of how densely the demonstrations are sampled.
+
+``run`` returns the tables, figures and raw arrays; the plotting helpers draw
+the chapter's figures from a :class:`~lfdtext.experiments.Result`.
+"""
+from __future__ import annotations
+
+import warnings
+from typing import Any, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from lfdtext.datasets import load_letters2d
+from lfdtext.experiments import Result, Table, register
+from lfdtext.mixture import GMM
+from lfdtext.validation import check_array, check_int
+
+__all__ = [
+    "SETTINGS",
+    "DT",
+    "letter_points",
+    "em_trace",
+    "bic_elbow",
+    "plot_gaussian_ellipses",
+    "plot_em_curves",
+    "plot_init_comparison",
+    "plot_model_selection",
+    "plot_letter_models",
+    "run",
+]
+
+#: Time step of the letters data set, in seconds.
+DT = 0.01
+
+#: Experiment settings per scale.
+SETTINGS: dict[str, dict[str, Any]] = {
+    "default": dict(
+        letters=("G", "S", "C"),
+        stride=4,                      # keep every 4th time step (50 per demonstration)
+        k_range=tuple(range(1, 16)),   # K for the BIC/AIC sweep
+        n_init=1,                      # EM restarts per K in the sweep
+        k_em=6,                        # K for the EM curve and the initialisation study
+        em_iters=30,                   # iterations shown in the EM curve
+        n_seeds=10,                    # seeds per initialisation method
+        inits=("kmeans++", "kmeans", "random"),
+        stride_letter="G",             # letter for the sampling-density study
+        strides=(8, 4, 2),
+    ),
+    "full": dict(
+        letters=("C", "G", "O", "S", "W", "Z"),
+        stride=1,
+        k_range=tuple(range(1, 21)),
+        n_init=3,
+        k_em=6,
+        em_iters=100,
+        n_seeds=50,
+        inits=("kmeans++", "kmeans", "random"),
+        stride_letter="G",
+        strides=(8, 4, 2, 1),
+    ),
+}
+
+
+def letter_points(letter: str, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """All demonstrations of a letter as ``(t, x, y)`` points.
+
+    Parameters
+    ----------
+    letter : str
+        ``"A"`` ... ``"Z"``.
+    stride : int, default 1
+        Keep every ``stride``-th time step of each demonstration.
+
+    Returns
+    -------
+    X : ndarray of shape (n_demos * n_steps, 3)
+        Columns ``t`` (seconds), ``x``, ``y``; demonstrations one after the other.
+    demos : ndarray of shape (n_demos, 200, 2)
+        The full-rate demonstrations, as loaded.
+    """
+    stride = check_int(stride, "stride", minimum=1, maximum=200)
+    demos = load_letters2d(letter)
+    sub = demos[:, ::stride]
+    n_demos, n_steps, _ = sub.shape
+    t = np.arange(0, demos.shape[1], stride) * DT
+    X = np.column_stack([np.tile(t, n_demos), sub.reshape(-1, 2)])
+    return X, demos
+
+
+def em_trace(X: np.ndarray, n_components: int, n_iter: int, *,
+             init: str = "kmeans++", random_state: int = 0,
+             reg_covar: float = 1e-6) -> np.ndarray:
+    """Mean log-likelihood per sample after each of the first ``n_iter`` EM iterations.
+
+    A fit with a fixed seed is deterministic, so the first ``m`` iterations of
+    a long run are exactly a run with ``max_iter=m``; the trace is read off
+    ``lower_bound_`` of fits with ``max_iter = 1 ... n_iter`` (and ``tol=0`` so
+    that none stops early).
+
+    Returns
+    -------
+    ndarray of shape (n_iter,)
+    """
+    X = check_array(X, "X")
+    n_iter = check_int(n_iter, "n_iter", minimum=1)
+    out = np.empty(n_iter)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # "did not converge" is the point here
+        for m in range(1, n_iter + 1):
+            gmm = GMM(n_components, max_iter=m, tol=0.0, init=init,
+                      reg_covar=reg_covar, random_state=random_state).fit(X)
+            out[m - 1] = gmm.lower_bound_
+    return out
+
+
+def bic_elbow(bic: np.ndarray, k_range: Sequence[int], fraction: float = 0.05) -> int:
+    """Smallest K whose BIC is within ``fraction`` of the total drop from the first K.
+
+    With trajectory data the BIC curve is often nearly flat beyond its elbow, so
+    that the exact minimum moves with the sampling rate and with local optima of
+    EM. This diagnostic reports where the curve has made ``1 - fraction`` of its
+    total improvement ``BIC(K_first) - min BIC``.
+    """
+    bic = check_array(bic, "bic", ndim=1)
+    k_range = np.asarray(k_range)
+    if k_range.shape != bic.shape:
+        raise ValueError(f"k_range must have the shape of bic {bic.shape}, got {k_range.shape}")
+    drop = bic[0] - bic.min()
+    return int(k_range[np.argmax(bic - bic.min() <= fraction * drop)])
+
+
+def _fit(X: np.ndarray, k: int, **kw: Any) -> GMM:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return GMM(k, **kw).fit(X)
+
+
+@register("gmm-letters", "GMMs of handwritten letters as (t, x, y): EM, initialisation, BIC/AIC")
+def run(scale: str = "default", progress: bool = False) -> Result:
+    """Fit GMMs to the 2-D letters and measure EM, initialisation and model selection.
+
+    Parameters
+    ----------
+    scale : {"default", "full"}
+        ``"default"`` subsamples the demonstrations and uses a few letters and
+        seeds (seconds); ``"full"`` uses every sample, more letters, seeds and
+        restarts (minutes).
+    progress : bool, default False
+        Show progress bars.
+
+    Returns
+    -------
+    Result
+        Tables ``selection``, ``init`` and ``sampling``; figures ``em``,
+        ``init``, ``selection`` and ``models``; ``data`` holds the raw arrays
+        (``em_curves``, ``init_loglik``, ``init_iters``, ``bic``, ``aic``,
+        ``loglik``, ``k_bic``, ``k_aic``, ``models``, ``points``, ``demos``) keyed
+        by letter.
+    """
+    if scale not in SETTINGS:
+        raise ValueError(f"scale must be one of {sorted(SETTINGS)}, got {scale!r}")
+    cfg = SETTINGS[scale]
+    letters: Sequence[str] = cfg["letters"]
+    k_range = np.asarray(cfg["k_range"])
+    data: dict[str, Any] = {k: {} for k in (
+        "em_curves", "init_loglik", "init_iters", "bic", "aic", "loglik",
+        "k_bic", "k_aic", "k_elbow", "models", "points", "demos")}
+    data["settings"] = dict(cfg)
+    data["k_range"] = k_range
+
+    sel_rows, init_rows = [], []
+    bar = tqdm(total=len(letters) * (len(k_range) + len(cfg["inits"]) * cfg["n_seeds"] + 1),
+               disable=not progress, desc="gmm-letters")
+    for letter in letters:
+        X, demos = letter_points(letter, cfg["stride"])
+        data["points"][letter], data["demos"][letter] = X, demos
+        n = X.shape[0]
+
+        # 1. the EM curve from k-means++ seeding
+        data["em_curves"][letter] = em_trace(X, cfg["k_em"], cfg["em_iters"], random_state=0)
+        bar.update(1)
+
+        # 2. initialisations over seeds
+        ll = np.empty((len(cfg["inits"]), cfg["n_seeds"]))
+        its = np.empty_like(ll)
+        for i, init in enumerate(cfg["inits"]):
+            for s in range(cfg["n_seeds"]):
+                g = _fit(X, cfg["k_em"], init=init, random_state=s)
+                ll[i, s], its[i, s] = g.lower_bound_, g.n_iter_
+                bar.update(1)
+            init_rows.append([letter, init, cfg["k_em"], float(ll[i].mean()), float(ll[i].std()),
+                              float(ll[i].min()), float(ll[i].max()), float(its[i].mean())])
+        data["init_loglik"][letter], data["init_iters"][letter] = ll, its
+
+        # 3. BIC / AIC against K
+        bic, aic, loglik, models = [], [], [], []
+        for k in k_range:
+            g = _fit(X, int(k), n_init=cfg["n_init"], random_state=0)
+            bic.append(g.bic(X))
+            aic.append(g.aic(X))
+            loglik.append(g.score(X) * n)
+            models.append(g)
+            bar.update(1)
+        bic, aic = np.array(bic), np.array(aic)
+        k_bic, k_aic = int(k_range[np.argmin(bic)]), int(k_range[np.argmin(aic)])
+        data["bic"][letter], data["aic"][letter] = bic, aic
+        data["loglik"][letter] = np.array(loglik)
+        data["k_bic"][letter], data["k_aic"][letter] = k_bic, k_aic
+        data["k_elbow"][letter] = bic_elbow(bic, k_range)
+        data["models"][letter] = {int(k): m for k, m in zip(k_range, models)}
+        sel_rows.append([letter, demos.shape[0], n, k_bic, data["k_elbow"][letter], k_aic])
+    bar.close()
+
+    # 4. how the sampling density moves BIC's choice (the points are not independent)
+    samp_rows = []
+    letter = cfg["stride_letter"]
+    for stride in cfg["strides"]:
+        X, _ = letter_points(letter, stride)
+        bic = np.array([_fit(X, int(k), n_init=cfg["n_init"], random_state=0).bic(X)
+                        for k in k_range])
+        samp_rows.append([letter, stride, X.shape[0], int(k_range[np.argmin(bic)]),
+                          bic_elbow(bic, k_range)])
+
+    tables = {
+        "selection": Table(
+            ["letter", "demos", "points N", "K (BIC)", "K (95% of BIC gain)", "K (AIC)"],
+            sel_rows,
+            caption=f"Number of components chosen by BIC and AIC over K = "
+                    f"{k_range[0]}..{k_range[-1]} (every {cfg['stride']}th time step)"),
+        "init": Table(
+            ["letter", "init", "K", "mean loglik", "std", "worst", "best", "mean iterations"],
+            init_rows,
+            caption=f"Final mean log-likelihood per point over {cfg['n_seeds']} seeds, "
+                    "per initialisation"),
+        "sampling": Table(
+            ["letter", "stride", "points N", "K (BIC)", "K (95% of BIC gain)"], samp_rows,
+            caption="BIC's choice against the sampling density of the same demonstrations"),
+    }
+    result = Result(tables=tables, data=data)
+    result.figures = {
+        "em": plot_em_curves(result),
+        "init": plot_init_comparison(result),
+        "selection": plot_model_selection(result),
+        "models": plot_letter_models(result),
+    }
+    plt = _plt()
+    for fig in result.figures.values():
+        plt.close(fig)      # kept for Result.save, not shown by pyplot
+    return result
+
+
+# --- plotting ----------------------------------------------------------------
+
+def plot_gaussian_ellipses(ax: Any, means: np.ndarray, covariances: np.ndarray, *,
+                           n_std: float = 2.0, **kwargs: Any) -> list:
+    """Draw the ``n_std``-sigma ellipse of each 2-D Gaussian on ``ax``.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    means : array_like of shape (K, 2)
+    covariances : array_like of shape (K, 2, 2)
+    n_std : float, default 2
+        Radius in standard deviations (Mahalanobis distance).
+    **kwargs
+        Passed to :class:`matplotlib.patches.Polygon` (e.g. ``color``, ``alpha``).
+
+    Returns
+    -------
+    list of matplotlib patches
+    """
+    from matplotlib.patches import Polygon
+
+    means = check_array(means, "means", n_columns=2)
+    covariances = check_array(covariances, "covariances", ndim=3)
+    if covariances.shape != (means.shape[0], 2, 2):
+        raise ValueError(f"covariances must have shape ({means.shape[0]}, 2, 2), "
+                         f"got {covariances.shape}")
+    kwargs.setdefault("alpha", 0.3)
+    angle = np.linspace(0.0, 2.0 * np.pi, 64)
+    circle = np.stack([np.cos(angle), np.sin(angle)])
+    patches = []
+    for mu, cov in zip(means, covariances):
+        vals, vecs = np.linalg.eigh(cov)
+        pts = mu[:, None] + n_std * (vecs * np.sqrt(np.maximum(vals, 0.0))) @ circle
+        patch = Polygon(pts.T, closed=True, **kwargs)
+        ax.add_patch(patch)
+        patches.append(patch)
+    return patches
+
+
+def _plt():
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_em_curves(result: Result):
+    """EM mean log-likelihood per iteration, one line per letter."""
+    plt = _plt()
+    d = result.data
+    fig, ax = plt.subplots(figsize=(6, 3.5), constrained_layout=True)
+    for letter, curve in d["em_curves"].items():
+        ax.plot(np.arange(1, curve.size + 1), curve, marker="o", ms=3, label=letter)
+    ax.set(xlabel="EM iteration", ylabel="mean log-likelihood per point",
+           title=f"EM from k-means++ seeding, K = {d['settings']['k_em']}")
+    ax.legend(title="letter")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_init_comparison(result: Result):
+    """Final log-likelihood over seeds for each initialisation (strip plot)."""
+    plt = _plt()
+    d = result.data
+    inits = d["settings"]["inits"]
+    letters = list(d["init_loglik"])
+    fig, axes = plt.subplots(1, len(letters), figsize=(3.2 * len(letters), 3.2),
+                             constrained_layout=True, squeeze=False)
+    rng = np.random.default_rng(0)
+    for ax, letter in zip(axes[0], letters):
+        ll = d["init_loglik"][letter]
+        for i, init in enumerate(inits):
+            jitter = rng.uniform(-0.12, 0.12, ll.shape[1])
+            ax.plot(i + jitter, ll[i], "o", ms=4, alpha=0.7)
+            ax.plot([i - 0.25, i + 0.25], [ll[i].mean()] * 2, "k-", lw=2)
+        ax.set_xticks(range(len(inits)), inits)
+        ax.set_title(f"letter {letter}")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0, 0].set_ylabel("final mean log-likelihood")
+    fig.suptitle(f"{d['settings']['n_seeds']} seeds per initialisation, "
+                 f"K = {d['settings']['k_em']} (bar: mean)")
+    return fig
+
+
+def plot_model_selection(result: Result):
+    """BIC and AIC against K for each letter, with the minima marked."""
+    plt = _plt()
+    d = result.data
+    letters = list(d["bic"])
+    k = d["k_range"]
+    fig, axes = plt.subplots(1, len(letters), figsize=(3.4 * len(letters), 3.2),
+                             constrained_layout=True, squeeze=False)
+    for ax, letter in zip(axes[0], letters):
+        for name, vals, kbest in (("BIC", d["bic"][letter], d["k_bic"][letter]),
+                                  ("AIC", d["aic"][letter], d["k_aic"][letter])):
+            (line,) = ax.plot(k, vals, marker=".", label=f"{name} (min at K={kbest})")
+            ax.plot(kbest, vals[list(k).index(kbest)], "o", ms=9, mfc="none",
+                    mec=line.get_color(), mew=2)
+        ke = d["k_elbow"][letter]
+        ax.axvline(ke, color="0.4", ls=":", lw=1.2, label=f"95% of BIC gain at K={ke}")
+        ax.set(xlabel="K", title=f"letter {letter}")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("criterion (lower is better)")
+    return fig
+
+
+def plot_letter_models(result: Result, which: str = "bic"):
+    """Each letter's demonstrations with the 2-sigma ellipses of its chosen GMM in (x, y)."""
+    plt = _plt()
+    d = result.data
+    letters = list(d["models"])
+    fig, axes = plt.subplots(1, len(letters), figsize=(3.4 * len(letters), 3.4),
+                             constrained_layout=True, squeeze=False)
+    for ax, letter in zip(axes[0], letters):
+        k = d["k_bic" if which == "bic" else "k_aic"][letter]
+        g = d["models"][letter][k]
+        for demo in d["demos"][letter]:
+            ax.plot(demo[:, 0], demo[:, 1], color="0.6", lw=0.7)
+        plot_gaussian_ellipses(ax, g.means_[:, 1:], g.covariances_[:, 1:, 1:],
+                               color="C0", alpha=0.35)
+        ax.plot(g.means_[:, 1], g.means_[:, 2], "k.", ms=5)
+        ax.set_aspect("equal")
+        ax.set(title=f"{letter}: K = {k} ({which.upper()})", xlabel="x")
+    axes[0, 0].set_ylabel("y")
+    return fig

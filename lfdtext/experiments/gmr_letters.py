@@ -1,0 +1,388 @@
+"""Time-driven Gaussian mixture regression of handwritten letters (the "GMR" chapter).
+
+A GMM is fitted to ``(t, x, y)`` points of one or several demonstrations of a
+letter; conditioning it on time gives the pen position ``(x, y)`` at any ``t``
+with a predictive covariance. The experiment measures
+
+* **multi-demonstration learning**: train on all but one demonstration and
+  compare the reproduction with the held-out one (several folds and seeds),
+  against ``K``;
+* **one-shot learning**: train on a single demonstration and compare the
+  reproduction with that demonstration and with the others;
+* the **predictive covariance** in its two forms (the exact law of total
+  covariance and the ``sum_k h_k^2 S_k`` form of Chatzis et al., eq. (6)): its
+  size and how often the held-out demonstration falls inside the 2-sigma
+  ellipse.
+
+The error of a reproduction ``(x_hat(t), y_hat(t))`` against a demonstration is
+the root mean square Euclidean distance over the 200 time steps,
+``RMSE = sqrt(mean_t ||p_hat(t) - p(t)||^2)``. Two baselines put the numbers in
+context: the mean starting point of the training demonstrations held constant
+(a model that has learnt nothing about the shape), and the point-by-point
+average of the training demonstrations (which is what a time-driven model can
+at best approach when the demonstrations are already aligned in time).
+"""
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+from scipy.stats import chi2
+from tqdm import tqdm
+
+from lfdtext.datasets import load_letters2d
+from lfdtext.experiments import Result, Table, register
+from lfdtext.gmr import GMR
+from lfdtext.validation import check_array, check_int
+
+__all__ = [
+    "SETTINGS",
+    "DT",
+    "demo_points",
+    "trajectory_rmse",
+    "fit_time_gmr",
+    "coverage",
+    "plot_rmse_vs_k",
+    "plot_bands",
+    "plot_covariance_forms",
+    "run",
+]
+
+#: Time step of the letters data set, in seconds.
+DT = 0.01
+
+#: Experiment settings per scale.
+SETTINGS: dict[str, dict[str, Any]] = {
+    "default": dict(
+        letters=("G", "S"),
+        k_values=(2, 4, 6, 8, 10, 12, 15),
+        n_seeds=3,          # EM seeds per (K, fold)
+        n_seeds_one_shot=3,  # EM seeds per K for one-shot learning
+        n_folds=3,          # held-out demonstrations: the last n_folds, one at a time
+        train_stride=4,     # fit on every 4th time step; predict at all 200
+        k_band=10,          # K for the band and covariance figures
+        one_shot_demo=0,    # index of the demonstration used for one-shot learning
+    ),
+    "full": dict(
+        letters=("C", "G", "O", "S", "W", "Z"),
+        k_values=(1, 2, 3, 4, 6, 8, 10, 12, 15, 20),
+        n_seeds=5,          # with leave-one-out: 5 x n_demos fits per K and letter
+        n_seeds_one_shot=20,  # as the 20 initialisations of Chatzis et al.'s one-shot runs
+        n_folds=None,       # leave-one-out over every demonstration
+        train_stride=1,
+        k_band=10,
+        one_shot_demo=0,
+    ),
+}
+
+
+def demo_points(demos: np.ndarray, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Stack demonstrations into time inputs and position outputs.
+
+    Parameters
+    ----------
+    demos : array_like of shape (n_demos, n_steps, 2)
+    stride : int, default 1
+        Keep every ``stride``-th time step.
+
+    Returns
+    -------
+    t : ndarray of shape (n_demos * n_kept, 1)
+        Time in seconds (step index times :data:`DT`).
+    P : ndarray of shape (n_demos * n_kept, 2)
+        Positions ``(x, y)``.
+    """
+    demos = check_array(demos, "demos", ndim=3)
+    stride = check_int(stride, "stride", minimum=1)
+    sub = demos[:, ::stride]
+    t = np.arange(demos.shape[1])[::stride] * DT
+    return np.tile(t, sub.shape[0])[:, None], sub.reshape(-1, demos.shape[2])
+
+
+def trajectory_rmse(pred: np.ndarray, demo: np.ndarray) -> float:
+    """Root mean square Euclidean distance between two trajectories of equal length."""
+    pred = check_array(pred, "pred")
+    demo = check_array(demo, "demo", n_columns=pred.shape[1])
+    if pred.shape != demo.shape:
+        raise ValueError(f"pred and demo must have the same shape, got {pred.shape} and {demo.shape}")
+    return float(np.sqrt(np.mean(np.sum((pred - demo) ** 2, axis=1))))
+
+
+def fit_time_gmr(demos: np.ndarray, n_components: int, *, stride: int = 1,
+                 random_state: int = 0, **kwargs: Any) -> GMR:
+    """Fit a time-driven GMR ``t -> (x, y)`` to one or more demonstrations.
+
+    Parameters
+    ----------
+    demos : array_like of shape (n_demos, n_steps, 2)
+    n_components : int
+    stride : int, default 1
+        Train on every ``stride``-th time step.
+    random_state : int, default 0
+    **kwargs
+        Further :class:`~lfdtext.GMR` parameters (``n_init``, ``reg_covar``,
+        ``cov_type`` ...).
+    """
+    t, P = demo_points(demos, stride)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return GMR(n_components, random_state=random_state, **kwargs).fit(t, P)
+
+
+def coverage(mean: np.ndarray, cov: np.ndarray, points: np.ndarray, level: float = 0.9545) -> float:
+    """Fraction of ``points`` inside the ``level`` ellipse of ``N(mean_n, cov_n)``.
+
+    ``level=0.9545`` is the probability inside two standard deviations of a
+    1-D Gaussian; for 2-D the ellipse is ``(p - m)^T C^{-1} (p - m) <= q`` with
+    ``q`` the ``level`` quantile of the chi-square distribution with 2 degrees
+    of freedom (about 6.18).
+    """
+    mean = check_array(mean, "mean")
+    points = check_array(points, "points", n_columns=mean.shape[1])
+    cov = check_array(cov, "cov", ndim=3)
+    diff = points - mean
+    maha = np.einsum("ni,ni->n", diff, np.linalg.solve(cov, diff[..., None])[..., 0])
+    return float(np.mean(maha <= chi2.ppf(level, df=mean.shape[1])))
+
+
+@register("gmr-letters", "time-driven GMR of handwritten letters: one-shot and multi-demo RMSE vs K")
+def run(scale: str = "default", progress: bool = False) -> Result:
+    """Reproduce letters with time-driven GMR and measure the error against ``K``.
+
+    Parameters
+    ----------
+    scale : {"default", "full"}
+        ``"default"``: two letters, 3 held-out demonstrations, 3 seeds, 7 values
+        of K (seconds). ``"full"``: six letters, leave-one-out over every
+        demonstration with 5 seeds each, 20 seeds for one-shot learning, 10
+        values of K from 1 to 20 (several minutes).
+    progress : bool, default False
+        Show a progress bar.
+
+    Returns
+    -------
+    Result
+        Tables ``multi``, ``one_shot``, ``baselines`` and ``covariance``; figures
+        ``rmse``, ``bands`` and ``covariance``; ``data`` holds the raw arrays
+        keyed by letter (``multi_rmse`` of shape (n_K, n_folds, n_seeds),
+        ``one_shot_self``, ``one_shot_others`` of shape (n_K, n_seeds_one_shot),
+        ``baseline_start``, ``baseline_mean``, ``band``).
+    """
+    if scale not in SETTINGS:
+        raise ValueError(f"scale must be one of {sorted(SETTINGS)}, got {scale!r}")
+    cfg = SETTINGS[scale]
+    ks = np.asarray(cfg["k_values"])
+    level_q = chi2.ppf(0.9545, df=2)
+    data: dict[str, Any] = {k: {} for k in (
+        "multi_rmse", "one_shot_self", "one_shot_others", "baseline_start",
+        "baseline_mean", "one_shot_baseline_start", "band", "demos", "coverage",
+        "mean_std")}
+    data["settings"] = dict(cfg)
+    data["k_values"] = ks
+    multi_rows, one_rows, base_rows, cov_rows = [], [], [], []
+
+    total = 0
+    for letter in cfg["letters"]:
+        n_demos = load_letters2d(letter).shape[0]
+        n_folds = n_demos if cfg["n_folds"] is None else cfg["n_folds"]
+        total += len(ks) * (cfg["n_seeds"] * n_folds + cfg["n_seeds_one_shot"])
+    bar = tqdm(total=total, disable=not progress, desc="gmr-letters")
+
+    for letter in cfg["letters"]:
+        demos = load_letters2d(letter)
+        data["demos"][letter] = demos
+        n_demos, n_steps, _ = demos.shape
+        t_all = np.arange(n_steps)[:, None] * DT
+        n_folds = n_demos if cfg["n_folds"] is None else cfg["n_folds"]
+        held = list(range(n_demos - n_folds, n_demos))
+
+        # --- multi-demonstration: train on the others, test on the held-out one
+        rmse = np.empty((len(ks), n_folds, cfg["n_seeds"]))
+        b_start, b_mean = [], []
+        for f, h in enumerate(held):
+            train = np.delete(demos, h, axis=0)
+            b_start.append(trajectory_rmse(np.repeat(train[:, :1].mean(0), n_steps, 0), demos[h]))
+            b_mean.append(trajectory_rmse(train.mean(0), demos[h]))
+            for i, k in enumerate(ks):
+                for s in range(cfg["n_seeds"]):
+                    g = fit_time_gmr(train, int(k), stride=cfg["train_stride"], random_state=s)
+                    rmse[i, f, s] = trajectory_rmse(g.predict(t_all), demos[h])
+                    bar.update(1)
+        data["multi_rmse"][letter] = rmse
+        data["baseline_start"][letter] = float(np.mean(b_start))
+        data["baseline_mean"][letter] = float(np.mean(b_mean))
+        for i, k in enumerate(ks):
+            r = rmse[i].ravel()
+            multi_rows.append([letter, int(k), float(r.mean()), float(r.std()), float(r.min())])
+
+        # --- one-shot: a single demonstration
+        one = demos[cfg["one_shot_demo"]]
+        others = np.delete(demos, cfg["one_shot_demo"], axis=0)
+        self_err = np.empty((len(ks), cfg["n_seeds_one_shot"]))
+        other_err = np.empty_like(self_err)
+        for i, k in enumerate(ks):
+            for s in range(cfg["n_seeds_one_shot"]):
+                g = fit_time_gmr(one[None], int(k), random_state=s)
+                pred = g.predict(t_all)
+                self_err[i, s] = trajectory_rmse(pred, one)
+                other_err[i, s] = np.mean([trajectory_rmse(pred, d) for d in others])
+                bar.update(1)
+            one_rows.append([letter, int(k), float(self_err[i].mean()), float(self_err[i].std()),
+                             float(other_err[i].mean())])
+        data["one_shot_self"][letter], data["one_shot_others"][letter] = self_err, other_err
+        os_start = trajectory_rmse(np.repeat(one[:1], n_steps, 0), one)
+        data["one_shot_baseline_start"][letter] = os_start
+
+        best = int(np.argmin(rmse.mean(axis=(1, 2))))
+        base_rows.append([letter, n_demos, float(np.mean(b_start)), float(np.mean(b_mean)),
+                          int(ks[best]), float(rmse[best].mean()), os_start])
+
+        # --- predictive covariance: exact vs phi^2 form, held-out coverage
+        kb = int(cfg["k_band"])
+        band: dict[str, Any] = {"held": held[-1], "k": kb}
+        covs_per_type: dict[str, list[float]] = {"exact": [], "phi2": []}
+        stds: dict[str, list[float]] = {"exact": [], "phi2": []}
+        for f, h in enumerate(held):
+            train = np.delete(demos, h, axis=0)
+            g = fit_time_gmr(train, kb, stride=cfg["train_stride"], random_state=0)
+            g2 = GMR.from_gmm(g.gmm_, [0], [1, 2], cov_type="phi2")
+            for name, model in (("exact", g), ("phi2", g2)):
+                mu, cov = model.predict(t_all, return_cov=True)
+                covs_per_type[name].append(coverage(mu, cov, demos[h]))
+                stds[name].append(float(np.mean(np.sqrt(np.trace(cov, axis1=1, axis2=2) / 2))))
+                if h == held[-1]:
+                    band[name] = (mu, cov)
+            if h == held[-1]:
+                band["responsibilities"] = g.responsibilities(t_all)
+                band["model"] = g
+        data["band"][letter] = band
+        data["coverage"][letter] = {k: float(np.mean(v)) for k, v in covs_per_type.items()}
+        data["mean_std"][letter] = {k: float(np.mean(v)) for k, v in stds.items()}
+        for name in ("exact", "phi2"):
+            cov_rows.append([letter, name, kb, data["mean_std"][letter][name],
+                             data["coverage"][letter][name]])
+    bar.close()
+    data["chi2_q"] = float(level_q)
+
+    tables = {
+        "multi": Table(["letter", "K", "mean RMSE", "std", "best"], multi_rows,
+                       caption="Multi-demonstration GMR: RMSE against the held-out "
+                               "demonstration (over folds and seeds)"),
+        "one_shot": Table(["letter", "K", "RMSE to its demo", "std", "RMSE to the others"],
+                          one_rows, caption="One-shot GMR (one demonstration): reproduction "
+                                            "error, and distance to the other demonstrations"),
+        "baselines": Table(
+            ["letter", "demos", "start point held", "mean of demos", "best K", "GMR at best K",
+             "one-shot start point held"],
+            base_rows, caption="Held-out RMSE of the baselines and of GMR at its best K"),
+        "covariance": Table(
+            ["letter", "cov_type", "K", "mean predictive std", "held-out 2-sigma coverage"],
+            cov_rows, caption="Predictive covariance: exact (law of total covariance) vs "
+                              "phi^2-weighted form; coverage should be near 0.95"),
+    }
+    result = Result(tables=tables, data=data)
+    result.figures = {
+        "rmse": plot_rmse_vs_k(result),
+        "bands": plot_bands(result),
+        "covariance": plot_covariance_forms(result),
+    }
+    plt = _plt()
+    for fig in result.figures.values():
+        plt.close(fig)      # kept for Result.save, not shown by pyplot
+    return result
+
+
+# --- plotting ----------------------------------------------------------------
+
+def _plt():
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_rmse_vs_k(result: Result):
+    """Held-out RMSE (mean and std over folds and seeds) and one-shot RMSE against K."""
+    plt = _plt()
+    d = result.data
+    ks = d["k_values"]
+    letters = list(d["multi_rmse"])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
+    for j, letter in enumerate(letters):
+        c = f"C{j}"
+        r = d["multi_rmse"][letter].reshape(len(ks), -1)
+        axes[0].errorbar(ks, r.mean(1), r.std(1), color=c, marker="o", ms=4, capsize=3,
+                         label=f"{letter}: GMR")
+        axes[0].axhline(d["baseline_mean"][letter], color=c, ls="--", lw=1,
+                        label=f"{letter}: mean of demos")
+        s = d["one_shot_self"][letter]
+        o = d["one_shot_others"][letter]
+        axes[1].errorbar(ks, s.mean(1), s.std(1), color=c, marker="o", ms=4, capsize=3,
+                         label=f"{letter}: to its demo")
+        axes[1].plot(ks, o.mean(1), color=c, ls=":", marker="s", ms=3,
+                     label=f"{letter}: to the other demos")
+    axes[0].set(xlabel="K", ylabel="RMSE", title="multi-demonstration, held-out demo")
+    axes[1].set(xlabel="K", ylabel="RMSE", title="one-shot (a single demonstration)",
+                yscale="log")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return fig
+
+
+def plot_bands(result: Result, letter: str | None = None):
+    """GMR mean and 2-sigma band (exact covariance) over time and in the plane."""
+    from lfdtext.experiments.gmm_letters import plot_gaussian_ellipses
+
+    plt = _plt()
+    d = result.data
+    letter = letter or list(d["band"])[0]
+    band = d["band"][letter]
+    demos = d["demos"][letter]
+    mu, cov = band["exact"]
+    t = np.arange(demos.shape[1]) * DT
+    train = np.delete(demos, band["held"], axis=0)
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
+    for j, name in enumerate(("x", "y")):
+        ax = axes[j]
+        for demo in train:
+            ax.plot(t, demo[:, j], color="0.65", lw=0.7)
+        ax.plot(t, demos[band["held"], :, j], "k--", lw=1.2, label="held-out demo")
+        sd = np.sqrt(cov[:, j, j])
+        ax.fill_between(t, mu[:, j] - 2 * sd, mu[:, j] + 2 * sd, color="C0", alpha=0.3,
+                        label="±2σ")
+        ax.plot(t, mu[:, j], color="C0", lw=2, label="GMR mean")
+        ax.set(xlabel="t [s]", ylabel=name, title=f"{name}(t)")
+    axes[0].legend(fontsize=8)
+    ax = axes[2]
+    for demo in train:
+        ax.plot(demo[:, 0], demo[:, 1], color="0.65", lw=0.7)
+    ax.plot(demos[band["held"], :, 0], demos[band["held"], :, 1], "k--", lw=1.2)
+    step = max(1, demos.shape[1] // 25)
+    plot_gaussian_ellipses(ax, mu[::step], cov[::step], color="C0", alpha=0.2)
+    ax.plot(mu[:, 0], mu[:, 1], color="C0", lw=2)
+    ax.set_aspect("equal")
+    ax.set(xlabel="x", ylabel="y", title=f"letter {letter}, K = {band['k']}")
+    return fig
+
+
+def plot_covariance_forms(result: Result, letter: str | None = None):
+    """Exact vs phi^2 predictive standard deviation along time, with the responsibilities."""
+    plt = _plt()
+    d = result.data
+    letter = letter or list(d["band"])[0]
+    band = d["band"][letter]
+    t = np.arange(d["demos"][letter].shape[1]) * DT
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True, constrained_layout=True,
+                             gridspec_kw={"height_ratios": [2, 1]})
+    for name, ls in (("exact", "-"), ("phi2", "--")):
+        _, cov = band[name]
+        for j, coord in enumerate(("x", "y")):
+            axes[0].plot(t, np.sqrt(cov[:, j, j]), ls=ls, color=f"C{j}",
+                         label=f"σ_{coord} ({name})")
+    axes[0].set(ylabel="predictive std", title=f"letter {letter}, K = {band['k']}: "
+                                                  "exact vs φ²-weighted covariance")
+    axes[0].legend(fontsize=8, ncol=2)
+    axes[0].grid(alpha=0.3)
+    axes[1].stackplot(t, band["responsibilities"].T, alpha=0.8)
+    axes[1].set(xlabel="t [s]", ylabel="h_k(t)", ylim=(0, 1))
+    return fig

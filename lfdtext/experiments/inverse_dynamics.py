@@ -1,0 +1,349 @@
+"""Learning inverse dynamics with GPR and multi-task GPR on the real SARCOS arm.
+
+The twin of Yeung & Zhang's experiment (their Figs. 1-14): nMSE per joint
+against the number of training examples, for independent GPs per joint
+(:class:`~lfdtext.gp.GPR`) and for the multi-task GP
+(:class:`~lfdtext.gp.MultiTaskGP`), averaged over several random training
+sets per size.
+
+Data. The paper trains on the first 10000 rows of the SARCOS *training* set
+and tests on the whole official *test* set (4449 rows). Only the test set is
+shipped with the book (:func:`lfdtext.datasets.load_sarcos`), so here its
+rows are split once, by a fixed random permutation, into a training pool
+(3449 rows) from which the training sets are drawn, and 1000 held-out test
+rows (:func:`sarcos_split`). Because the rows are samples along continuous
+trajectories, held-out rows have close neighbours in the pool: this is an
+easier, interpolating setting than the paper's, so absolute nMSE values are
+not comparable, only the trends.
+"""
+from __future__ import annotations
+
+from contextlib import contextmanager
+from typing import Any, Iterator, Sequence
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from lfdtext.datasets import load_sarcos
+from lfdtext.experiments import Result, Table, register
+from lfdtext.gp import GPR, MultiTaskGP, nmse
+from lfdtext.validation import check_int, check_random_state
+
+__all__ = [
+    "SETTINGS", "IIWA_SETTINGS", "NOMINAL_MASS_SCALE", "single_threaded_blas", "sarcos_split",
+    "learning_curves", "plot_learning_curves", "run", "iiwa_residual_models", "nominal_torques",
+    "tracking_comparison", "plot_tracking", "run_iiwa",
+]
+
+#: Experiment settings per scale.
+SETTINGS: dict[str, dict[str, Any]] = {
+    "default": dict(sizes=(100, 200, 400), repeats=2, n_restarts=0),
+    "full": dict(sizes=tuple(range(100, 1200, 100)), repeats=5, n_restarts=1),
+}
+
+
+@contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """Run the enclosed code with one BLAS thread (if ``threadpoolctl`` is installed).
+
+    The GP matrices here are at most about 1000 x 1000: a second BLAS thread
+    gains little on them, and on a machine whose cores are busy with other
+    work, spinning BLAS threads slow every call down many times over.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl ships with scikit-learn
+        yield
+        return
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+def sarcos_split(n_test: int = 1000, seed: int = 0):
+    """Split the SARCOS rows into a training pool and held-out test rows.
+
+    Parameters
+    ----------
+    n_test : int, default 1000
+        Number of held-out rows.
+    seed : int, default 0
+        Seed of the fixed permutation.
+
+    Returns
+    -------
+    X : ndarray of shape (4449, 21)
+        Joint positions, velocities, accelerations.
+    Y : ndarray of shape (4449, 7)
+        Joint torques.
+    pool : ndarray of int
+        Row indices training sets are drawn from.
+    test : ndarray of int
+        Held-out row indices.
+    """
+    X, Y = load_sarcos()
+    n_test = check_int(n_test, "n_test", minimum=1, maximum=len(X) - 100)
+    perm = np.random.default_rng(seed).permutation(len(X))
+    return X, Y, np.sort(perm[n_test:]), np.sort(perm[:n_test])
+
+
+def learning_curves(sizes: Sequence[int], repeats: int, *, n_restarts: int = 0,
+                    random_state: Any = 0, progress: bool = False) -> dict[str, np.ndarray]:
+    """nMSE per joint of GPR and multi-task GPR against the training-set size.
+
+    Parameters
+    ----------
+    sizes : sequence of int
+        Training-set sizes.
+    repeats : int
+        Random training sets per size (the same sets for both models).
+    n_restarts : int, default 0
+        Optimiser restarts of each model.
+    random_state : None, int or Generator
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    dict
+        ``sizes`` (S,), ``gpr`` and ``mtgp`` of shape (S, repeats, 7) with the
+        nMSE on the held-out rows, ``task_correlation`` (S, repeats, 7, 7)
+        learned by the multi-task GP.
+    """
+    sizes = [check_int(s, "sizes", minimum=2) for s in sizes]
+    repeats = check_int(repeats, "repeats", minimum=1)
+    rng = check_random_state(random_state)
+    X, Y, pool, test = sarcos_split()
+    out = {
+        "sizes": np.array(sizes),
+        "gpr": np.empty((len(sizes), repeats, 7)),
+        "mtgp": np.empty((len(sizes), repeats, 7)),
+        "task_correlation": np.empty((len(sizes), repeats, 7, 7)),
+    }
+    bar = tqdm(total=len(sizes) * repeats, disable=not progress, desc="SARCOS GP vs MTGP")
+    with single_threaded_blas():
+        _fill_curves(out, X, Y, pool, test, sizes, repeats, n_restarts, rng, bar)
+    bar.close()
+    return out
+
+
+def _fill_curves(out, X, Y, pool, test, sizes, repeats, n_restarts, rng, bar) -> None:
+    for i, n in enumerate(sizes):
+        for r in range(repeats):
+            idx = rng.choice(pool, n, replace=False)
+            seed = int(rng.integers(2**31))
+            g = GPR(n_restarts=n_restarts, random_state=seed).fit(X[idx], Y[idx])
+            out["gpr"][i, r] = nmse(Y[test], g.predict(X[test]))
+            mt = MultiTaskGP(n_restarts=n_restarts, random_state=seed).fit(X[idx], Y[idx])
+            out["mtgp"][i, r] = nmse(Y[test], mt.predict(X[test]))
+            out["task_correlation"][i, r] = mt.task_correlation_
+            bar.update()
+
+
+def plot_learning_curves(curves: dict[str, np.ndarray], joints: Sequence[int] = range(7)):
+    """One panel per joint: mean nMSE (+- one std over training sets) against n."""
+    import matplotlib.pyplot as plt
+
+    joints = list(joints)
+    ncol = min(4, len(joints))
+    nrow = int(np.ceil(len(joints) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.7 * nrow), squeeze=False)
+    n = curves["sizes"]
+    for ax, j in zip(axes.flat, joints):
+        for key, label, style in (("gpr", "GPR", "o-"), ("mtgp", "multi-task GPR", "s--")):
+            e = curves[key][:, :, j]
+            ax.errorbar(n, e.mean(1), yerr=e.std(1) if e.shape[1] > 1 else None,
+                        fmt=style, ms=4, capsize=2, label=label)
+        ax.set_title(f"joint {j + 1}")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3, which="both")
+    for k, ax in enumerate(axes.flat[:len(joints)]):
+        if k + ncol >= len(joints):  # no panel below this one
+            ax.set_xlabel("training examples n")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("nMSE (test)")
+    for ax in list(axes.flat)[len(joints):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _table(curves: dict[str, np.ndarray]) -> Table:
+    rows = []
+    for i, n in enumerate(curves["sizes"]):
+        for key, label in (("gpr", "GPR"), ("mtgp", "multi-task GPR")):
+            e = curves[key][i].mean(0)
+            rows.append([int(n), label, *[float(v) for v in e], float(e.mean())])
+    return Table(["n", "model", *[f"joint {j}" for j in range(1, 8)], "mean"], rows,
+                 caption="SARCOS: test nMSE per joint (mean over random training sets)")
+
+
+@register("sarcos-mtgp", "GPR vs multi-task GPR: SARCOS inverse-dynamics nMSE against n")
+def run(scale: str = "default", progress: bool = False) -> Result:
+    """Learning curves of GPR and multi-task GPR on SARCOS (Figs. 1-14 twin)."""
+    s = SETTINGS[scale]
+    curves = learning_curves(s["sizes"], s["repeats"], n_restarts=s["n_restarts"],
+                             random_state=0, progress=progress)
+    return Result(tables={"sarcos_nmse": _table(curves)},
+                  figures={"sarcos_nmse": plot_learning_curves(curves)},
+                  data=curves)
+
+
+# --------------------------------------------------------------------------
+# beyond the paper: the learned model in the loop of a simulated iiwa
+# --------------------------------------------------------------------------
+#: Settings of the iiwa experiment per scale.
+IIWA_SETTINGS: dict[str, dict[str, Any]] = {
+    "default": dict(n_data=1500, n_train=250, duration=4.0, n_restarts=0),
+    "full": dict(n_data=3000, n_train=800, duration=10.0, n_restarts=1),
+}
+
+#: Link-mass errors of the nominal rigid-body model (scale on each link's mass and inertia).
+NOMINAL_MASS_SCALE = np.array([1.3, 0.7, 1.3, 0.7, 1.3, 0.7, 1.3])
+
+
+def iiwa_residual_models(n_data: int = 1500, n_train: int = 250, *, n_restarts: int = 0,
+                         noise_std: float = 0.2, random_state: Any = 0) -> dict[str, Any]:
+    """Learn the iiwa's torque residual over a nominal rigid-body model.
+
+    The "true" arm is :func:`lfdtext.robot.iiwa` with joint friction (viscous
+    and Coulomb) and Gaussian torque noise; the nominal model is the same arm
+    with wrong link masses (:data:`NOMINAL_MASS_SCALE`) and no friction. GPR
+    and the multi-task GP learn ``tau_measured - tau_nominal(q, v, a)``.
+
+    Returns
+    -------
+    dict
+        ``arm``, ``nominal`` (Arm objects), ``gpr``, ``mtgp`` (fitted models),
+        ``X_test``, ``Y_test`` (held-out samples) and ``nmse`` (dict model ->
+        per-joint nMSE of the torque predicted by each feed-forward model).
+    """
+    from lfdtext.robot import iiwa, inverse_dynamics_dataset
+
+    rng = check_random_state(random_state)
+    arm = iiwa()
+    nominal = arm.with_mass_scale(NOMINAL_MASS_SCALE)
+    X, Y = inverse_dynamics_dataset(arm, n_data, dt=0.01, noise_std=noise_std,
+                                    friction=True, random_state=rng)
+    perm = rng.permutation(n_data)
+    tr, te = perm[:n_train], perm[n_train:]
+    R = Y - nominal_torques(nominal, X)
+    seed = int(rng.integers(2**31))
+    with single_threaded_blas():
+        gpr = GPR(n_restarts=n_restarts, random_state=seed).fit(X[tr], R[tr])
+        mtgp = MultiTaskGP(n_restarts=n_restarts, random_state=seed).fit(X[tr], R[tr])
+        base = nominal_torques(nominal, X[te])
+        scores = {
+            "nominal rigid body": nmse(Y[te], base),
+            "exact rigid body (no friction)": nmse(Y[te], nominal_torques(arm, X[te])),
+            "nominal + GPR": nmse(Y[te], base + gpr.predict(X[te])),
+            "nominal + multi-task GPR": nmse(Y[te], base + mtgp.predict(X[te])),
+        }
+    return dict(arm=arm, nominal=nominal, gpr=gpr, mtgp=mtgp, X_test=X[te], Y_test=Y[te],
+                nmse=scores)
+
+
+def nominal_torques(arm: Any, X: np.ndarray) -> np.ndarray:
+    """Rigid-body inverse dynamics of ``arm`` for SARCOS-style rows ``[q, v, a]``."""
+    nq = arm.nq
+    return np.asarray(arm.inverse_dynamics(X[:, :nq], X[:, nq:2 * nq], X[:, 2 * nq:]))
+
+
+def tracking_comparison(models: dict[str, Any], duration: float = 4.0,
+                        random_state: Any = 123) -> dict[str, Any]:
+    """Track one unseen excitation trajectory in MuJoCo with five feed-forward terms.
+
+    Controllers: PD alone; PD + exact rigid-body model (true masses, no
+    friction), as a reference; PD + nominal rigid-body model (wrong masses);
+    PD + nominal + GPR residual; PD + nominal + multi-task GPR residual. The
+    feed-forward torque is computed on the reference trajectory.
+
+    Returns
+    -------
+    dict
+        ``t``, and ``results``: controller name -> :class:`TrackingResult`.
+    """
+    from lfdtext.robot import excitation_trajectory
+    from lfdtext.robot.simulation import MujocoArm
+
+    arm, nominal = models["arm"], models["nominal"]
+    gpr, mtgp = models["gpr"], models["mtgp"]
+    t, q, v, a = excitation_trajectory(arm, duration, 0.01, random_state=random_state)
+
+    def with_residual(model):
+        def ff(q, v, a):
+            X = np.hstack([q, v, a])
+            return nominal_torques(nominal, X) + model.predict(X)
+        return ff
+
+    controllers = {
+        "PD": None,
+        "PD + exact rigid body": lambda q, v, a: arm.inverse_dynamics(q, v, a),
+        "PD + nominal rigid body": lambda q, v, a: nominal.inverse_dynamics(q, v, a),
+        "PD + nominal + GPR": with_residual(gpr),
+        "PD + nominal + multi-task GPR": with_residual(mtgp),
+    }
+    sim = MujocoArm(arm)
+    try:
+        with single_threaded_blas():
+            results = {name: sim.track(t, q, v, a, feedforward=ff)
+                       for name, ff in controllers.items()}
+    finally:
+        sim.close()
+    return {"t": t, "results": results}
+
+
+def plot_tracking(tracking: dict[str, Any]):
+    """Tool-position error over time and RMS joint error per joint, per controller."""
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.6), gridspec_kw={"width_ratios": [3, 2]})
+    res = tracking["results"]
+    width = 0.8 / len(res)
+    for i, (name, r) in enumerate(res.items()):
+        ax1.semilogy(r.t, 1e3 * np.maximum(r.ee_error, 1e-6), lw=1.2, label=name)
+        ax2.bar(np.arange(1, 8) + (i - (len(res) - 1) / 2) * width, 1e3 * r.joint_rms,
+                width=width, label=name)
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylabel("tool position error (mm)")
+    ax1.set_ylim(bottom=0.1)
+    ax1.grid(alpha=0.3, which="both")
+    ax1.legend(fontsize=7)
+    ax2.set_yscale("log")
+    ax2.set_xlabel("joint")
+    ax2.set_ylabel("RMS joint error (mrad)")
+    ax2.grid(alpha=0.3, axis="y", which="both")
+    fig.tight_layout()
+    return fig
+
+
+def _tracking_table(tracking: dict[str, Any]) -> Table:
+    rows = []
+    for name, r in tracking["results"].items():
+        rows.append([name, *[float(1e3 * e) for e in r.joint_rms], float(1e3 * r.ee_rms),
+                     float(1e3 * r.ee_max)])
+    return Table(["controller", *[f"joint {j} (mrad)" for j in range(1, 8)],
+                  "tool RMS (mm)", "tool max (mm)"], rows,
+                 caption="iiwa in MuJoCo: tracking error of an unseen trajectory")
+
+
+def _nmse_table(scores: dict[str, np.ndarray]) -> Table:
+    rows = [[name, *[float(v) for v in e], float(np.mean(e))] for name, e in scores.items()]
+    return Table(["torque model", *[f"joint {j}" for j in range(1, 8)], "mean"], rows,
+                 caption="iiwa: nMSE of the predicted joint torques on held-out samples")
+
+
+@register("iiwa-control", "learned inverse dynamics as feed-forward in MuJoCo iiwa tracking")
+def run_iiwa(scale: str = "default", progress: bool = False) -> Result:
+    """Residual GPR / multi-task GPR on the iiwa and their use in computed-torque tracking."""
+    s = IIWA_SETTINGS[scale]
+    bar = tqdm(total=2, disable=not progress, desc="iiwa GP control")
+    models = iiwa_residual_models(s["n_data"], s["n_train"], n_restarts=s["n_restarts"])
+    bar.update()
+    tracking = tracking_comparison(models, duration=s["duration"])
+    bar.update()
+    bar.close()
+    return Result(tables={"iiwa_nmse": _nmse_table(models["nmse"]),
+                          "iiwa_tracking": _tracking_table(tracking)},
+                  figures={"iiwa_tracking": plot_tracking(tracking)},
+                  data={"models": models, "tracking": tracking})

@@ -1,0 +1,657 @@
+"""Quantum-statistical Gaussian mixtures and regression (QGMM, QGMR).
+
+Chatzis, Korkinof and Demiris (2012) replace the diagonal density matrix hidden
+in a Gaussian mixture by a non-diagonal one. For a point ``x`` with
+log-weighted component densities ``d_k = log pi_k + log N(x | mu_k, Sigma_k)``
+they build the symmetric ``K x K`` matrix
+
+.. math::
+
+    A(x) = -H(x) = \\begin{bmatrix} d_1 & \\gamma & \\cdots \\\\
+        \\gamma & d_2 & \\cdots \\\\ \\vdots & & \\ddots \\end{bmatrix}
+        = \\operatorname{diag}(d - \\gamma) + \\gamma\\,\\mathbf 1\\mathbf 1^T
+
+(eqs. 21 and 32) and use the density matrix ``rho(x) = exp(A) / tr exp(A)``.
+Its diagonal are the *quantum responsibilities* (eqs. 27 and 33)
+
+.. math::
+
+    \\psi_k(x) = \\frac{[\\exp A(x)]_{kk}}{\\operatorname{tr} \\exp A(x)},
+
+which reduce to the classical posterior ``pi_k N_k / sum_j pi_j N_j`` at
+``gamma = 0``.
+
+Computing them
+--------------
+:func:`responsibilities` never exponentiates raw densities: it shifts every
+row by its maximum (``exp(A - c I) = e^{-c} exp(A)``) and works with the
+eigen-decomposition of the shifted matrix. Because ``A`` is a diagonal matrix
+plus the rank-one matrix ``gamma 1 1^T``, its eigenvalues are the roots of the
+secular equation
+
+.. math::
+
+    1 + \\gamma \\sum_k \\frac{1}{(d_k - \\gamma) - \\lambda} = 0,
+
+one in each gap between consecutive poles ``d_k - gamma`` and one above the
+largest, and the eigenvector of ``lambda`` has components proportional to
+``1 / (d_k - gamma - lambda)``. Each root is found relative to its nearest
+pole (so that it keeps full relative accuracy however close the poles are) by
+a bracketed rational-interpolation iteration, in ``O(K)`` work per root and
+step. Eigenvalues that lie more than ~37 nats below the largest one carry a
+weight below ``1e-16`` and are skipped, so the cost per point is ``O(K m)``
+with ``m`` the number of components within that distance (at most ``O(K^2)``).
+A batched :func:`numpy.linalg.eigh` path (``method="eigh"``) is the reference
+and is also used for ``gamma < 0``.
+
+Models
+------
+:class:`QGMM`
+    a Gaussian mixture fitted with the estimators (24)-(26), which are EM's
+    M-step with the quantum responsibilities (27) in place of the classical
+    posterior; convergence is monitored on the approximate log-likelihood (23).
+:class:`QGMR`
+    Gaussian mixture regression whose weights are the quantum
+    responsibilities (33) of the input-marginal QGMM (31)-(32); the local
+    linear models (29) and the ``phi^2`` covariance (30) are those of
+    :class:`lfdtext.GMR`.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+from scipy.special import logsumexp
+
+from lfdtext.base import check_is_fitted
+from lfdtext.gmr import GMR
+from lfdtext.mixture import GMM, _log_gaussian_prec
+from lfdtext.validation import check_array, check_consistent_rows, check_float
+
+__all__ = [
+    "responsibilities",
+    "log_trace_exp",
+    "density_matrices",
+    "QGMM",
+    "QGMR",
+]
+
+_EPS = np.finfo(np.float64).eps
+# Eigenvalues more than this many nats below the largest one are skipped:
+# their weight exp(-37) ~ 8.5e-17 is below double precision relative to 1.
+_NEGLIGIBLE = 37.0
+# Exactly tied poles are separated by this relative amount (a perturbation of
+# the input far below the accuracy of any log-density).
+_MIN_GAP = 2.0 ** -48
+_MAX_ITER = 100
+# |gamma| below this changes no responsibility by a representable amount (poles
+# are at least 2^-48 apart), so the classical posterior is returned.
+_TINY_GAMMA = 1e-100
+_METHODS = ("auto", "secular", "eigh")
+# Below this many rows the per-call overhead of the secular path dominates.
+_SMALL_BATCH = 8
+
+
+# ---------------------------------------------------------------- input checks
+def _check_inputs(log_weighted_densities: Any, gamma: Any) -> tuple[np.ndarray, float, bool]:
+    d = check_array(log_weighted_densities, "log_weighted_densities", ndim=(1, 2))
+    one_d = d.ndim == 1
+    if one_d:
+        d = d[None, :]
+    if d.shape[1] < 1:
+        raise ValueError("log_weighted_densities must have at least one column (component)")
+    g = check_float(gamma, "gamma")
+    return d, g, one_d
+
+
+def _check_method(method: Any) -> str:
+    if not isinstance(method, str) or method not in _METHODS:
+        raise ValueError(f"method must be one of {list(_METHODS)}, got {method!r}")
+    return method
+
+
+# ---------------------------------------------------------------- eigh reference
+def _eigh_parts(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eigenvalues, eigenvectors of the shifted matrices and their exp-weights."""
+    n, k = s.shape
+    A = np.full((n, k, k), gamma)
+    idx = np.arange(k)
+    A[:, idx, idx] = s
+    lam, V = np.linalg.eigh(A)
+    top = lam[:, -1:]
+    w = np.exp(lam - top)
+    return lam, V, w
+
+
+def _eigh_responsibilities(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    lam, V, w = _eigh_parts(s, gamma)
+    tr = w.sum(axis=1)
+    resp = np.einsum("nkj,nj->nk", V * V, w) / tr[:, None]
+    return resp, lam[:, -1] + np.log(tr)
+
+
+# ---------------------------------------------------------------- secular path
+def _separate_ties(p: np.ndarray) -> np.ndarray:
+    """Push apart exactly (or almost exactly) tied sorted poles, top pole fixed."""
+    scale = np.maximum(1.0, np.abs(p))
+    if not np.any(np.diff(p, axis=1) < _MIN_GAP * scale[:, 1:]):
+        return p
+    p = p.copy()
+    for j in range(p.shape[1] - 2, -1, -1):
+        p[:, j] = np.minimum(p[:, j], p[:, j + 1] - _MIN_GAP * scale[:, j + 1])
+    return p
+
+
+def _top_root(p: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Largest root of the secular equation, as the offset from the top pole.
+
+    With ``G(delta) = gamma sum_k 1 / (delta - Delta_k)`` (``Delta_k <= 0`` the
+    poles relative to the top one), the root solves ``G = 1``. ``1 / G`` is an
+    increasing concave function of ``delta``, so Newton's method on
+    ``1/G - 1`` started at the lower bound ``delta = gamma`` climbs
+    monotonically to the root.
+
+    Returns ``delta`` (N,) and ``t = 1 / (delta - Delta)`` (N, K).
+    """
+    Dt = p - p[:, -1:]
+    n = p.shape[0]
+    delta = np.full(n, gamma)
+    active = np.arange(n)
+    for _ in range(_MAX_ITER):
+        t = 1.0 / (delta[active, None] - Dt[active])
+        G = gamma * t.sum(axis=1)
+        G2 = gamma * np.einsum("nk,nk->n", t, t)
+        step = G * (G - 1.0) / G2
+        new = delta[active] + step
+        delta[active] = new
+        done = (np.abs(step) <= 4.0 * _EPS * new) | (np.abs(G - 1.0) <= 8.0 * Dt.shape[1] * _EPS * G)
+        active = active[~done]
+        if active.size == 0:
+            break
+    t = 1.0 / (delta[:, None] - Dt)
+    return delta, t
+
+
+def _interior_roots(p: np.ndarray, gamma: float, rows: np.ndarray, gap: np.ndarray,
+                    mu_top: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots of the secular equation in the gaps ``(p[r, a], p[r, a + 1])``.
+
+    Each root is written as ``p[origin] + delta`` with ``origin`` the nearer
+    end of its gap. Iterates a rational model that keeps the two poles
+    bounding the gap exact and fits the remaining poles on each side by one
+    pole at the gap's end (value and slope matched), inside a shrinking
+    bracket with bisection as a fallback.
+
+    Returns ``delta`` (R,), ``origin`` (R,) sorted-pole indices, and
+    ``t = 1 / (Delta - delta)`` (R, K) at the root.
+    """
+    r_count, k = rows.size, p.shape[1]
+    P = p[rows]                                           # (R, K)
+    lo_val = P[np.arange(r_count), gap]
+    hi_val = P[np.arange(r_count), gap + 1]
+    width = hi_val - lo_val                               # > 0 after _separate_ties
+    # Which half of the gap holds the root: f is increasing on the gap.
+    t = 1.0 / ((P - lo_val[:, None]) - 0.5 * width[:, None])
+    f_mid = 1.0 + gamma * t.sum(axis=1)
+    from_hi = f_mid < 0.0
+    origin = gap + from_hi
+    D = P - np.where(from_hi, hi_val, lo_val)[:, None]   # poles relative to origin
+    sgn = np.where(from_hi, -1.0, 1.0)
+    half = 0.5 * width
+    delta = sgn * half
+    b_lo = np.where(from_hi, -half, 0.0)                  # bracket (b_lo, b_hi)
+    b_hi = np.where(from_hi, 0.0, half)
+    left = (np.arange(k)[None, :] <= gap[:, None]).astype(np.float64)
+    end_lo = np.where(from_hi, -width, 0.0)               # gap ends, origin frame
+    end_hi = np.where(from_hi, 0.0, width)
+
+    # Work on compacted copies of the unconverged roots.
+    idx = np.arange(r_count)
+    Dc, Lc = D, left
+    sg, wd, el, eh, blo, bhi, dl = sgn, width, end_lo, end_hi, b_lo, b_hi, delta.copy()
+    po = np.where(from_hi, hi_val, lo_val) - gamma         # origin pole
+    mt = mu_top[rows]
+    for _ in range(_MAX_ITER):
+        ta = Dc - dl[:, None]
+        np.reciprocal(ta, out=ta)
+        ta2 = ta * ta
+        tot = gamma * ta.sum(axis=1)
+        psi1 = gamma * np.einsum("rk,rk->r", ta, Lc)      # poles left of the gap (< 0)
+        psi2 = tot - psi1                                 # poles right of it (> 0)
+        dtot = gamma * ta2.sum(axis=1)
+        dpsi1 = gamma * np.einsum("rk,rk->r", ta2, Lc)
+        dpsi2 = dtot - dpsi1
+        f = 1.0 + tot
+        # rounding bound of f: once |f| is below it, delta is as good as it gets
+        f_err = 8.0 * k * _EPS * (1.0 + psi2 - psi1)
+        below = f < 0.0
+        blo = np.where(below, dl, blo)
+        bhi = np.where(below, bhi, dl)
+        u = el - dl
+        w = eh - dl
+        b1 = dpsi1 * u * u
+        b2 = dpsi2 * w * w
+        c = 1.0 + (psi1 - dpsi1 * u) + (psi2 - dpsi2 * w)
+        # Model root, written as y = |offset from origin| in (0, g).
+        pos = sg > 0
+        cc = sg * c
+        bb1 = np.where(pos, b1, b2)
+        bb2 = np.where(pos, b2, b1)
+        B = cc * wd + bb1 + bb2
+        C = bb1 * wd
+        sq = np.sqrt(np.maximum(B * B - 4.0 * cc * C, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y = np.where(B >= 0.0, 2.0 * C / (B + sq), (B - sq) / (2.0 * cc))
+        x = sg * y
+        bad = ~((x > blo) & (x < bhi))
+        x = np.where(bad, 0.5 * (blo + bhi), x)
+        at_root = np.abs(f) <= f_err
+        x = np.where(at_root, dl, x)
+        # A root of small weight w needs only ~1e-17 / w accuracy in its
+        # contribution w * v_k^2 (relative error of v^2 ~ step / |x|).
+        tol = np.maximum(4.0 * _EPS, 1e-17 / np.maximum(
+            np.exp(np.minimum(po + x - mt, 0.0)), 1e-300)) * np.abs(x)
+        done = at_root | (np.abs(x - dl) <= tol)
+        done |= bhi - blo <= 4.0 * _EPS * np.maximum(np.abs(blo), np.abs(bhi))
+        dl = x
+        if np.any(done):
+            delta[idx[done]] = x[done]
+            keep = ~done
+            if not np.any(keep):
+                break
+            idx, Dc, Lc = idx[keep], Dc[keep], Lc[keep]
+            sg, wd, el, eh = sg[keep], wd[keep], el[keep], eh[keep]
+            po, mt = po[keep], mt[keep]
+            blo, bhi, dl = blo[keep], bhi[keep], dl[keep]
+    else:
+        delta[idx] = dl
+    t = 1.0 / (D - delta[:, None])
+    return delta, origin, t
+
+
+def _secular_responsibilities(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Quantum responsibilities and ``log tr exp`` for rows with maximum 0, gamma > 0."""
+    n, k = s.shape
+    order = np.argsort(s, axis=1, kind="stable")
+    p = _separate_ties(np.take_along_axis(s, order, axis=1))   # ascending, p[:, -1] = 0
+
+    # Largest eigenvalue (always kept): mu_top = p_top - gamma + delta >= 0.
+    delta_top, t_top = _top_root(p, gamma)
+    mu_top = delta_top - gamma
+    v2 = delta_top[:, None] * t_top
+    v2 *= v2
+    acc = v2 / v2.sum(axis=1, keepdims=True)                   # weight 1
+    trace = np.ones(n)
+
+    # Interior eigenvalues in the gaps whose upper pole is not negligible.
+    if k > 1:
+        n_act = np.minimum((p >= delta_top[:, None] - _NEGLIGIBLE).sum(axis=1), k - 1)
+        rows = np.repeat(np.arange(n), n_act)
+        if rows.size:
+            starts = np.concatenate([[0], np.cumsum(n_act)[:-1]])
+            pos = np.arange(rows.size) - np.repeat(starts, n_act)
+            gap = (k - 2) - pos
+            delta, origin, t = _interior_roots(p, gamma, rows, gap, mu_top)
+            mu = p[rows, origin] - gamma + delta
+            w = np.exp(mu - mu_top[rows])
+            r = delta[:, None] * t
+            r *= r
+            contrib = r * (w / r.sum(axis=1))[:, None]
+            has = n_act > 0
+            acc[has] += np.add.reduceat(contrib, starts[has], axis=0)
+            trace[has] += np.add.reduceat(w, starts[has])
+    resp_sorted = acc / trace[:, None]
+    resp = np.empty_like(resp_sorted)
+    np.put_along_axis(resp, order, resp_sorted, axis=1)
+    return resp, mu_top + np.log(trace)
+
+
+def _dispatch(d: np.ndarray, gamma: float, method: str) -> tuple[np.ndarray, np.ndarray]:
+    top = d.max(axis=1, keepdims=True)
+    s = d - top
+    if abs(gamma) < _TINY_GAMMA:  # coupling below any representable effect
+        e = np.exp(s)
+        tot = e.sum(axis=1)
+        return e / tot[:, None], top[:, 0] + np.log(tot)
+    if method == "auto":
+        method = "eigh" if d.shape[0] <= _SMALL_BATCH else "secular"
+    if method == "eigh" or gamma < 0.0:
+        resp, lt = _eigh_responsibilities(s, gamma)
+    else:
+        resp, lt = _secular_responsibilities(s, gamma)
+    return resp, top[:, 0] + lt
+
+
+# ---------------------------------------------------------------- public functions
+def responsibilities(log_weighted_densities: Any, gamma: float, *,
+                     method: str = "auto") -> np.ndarray:
+    """Quantum responsibilities: the diagonal of ``exp(A) / tr exp(A)``.
+
+    For every row ``d`` (``d_k = log pi_k + log N_k(x)``) the matrix ``A`` has
+    ``A_kk = d_k`` and ``A_kl = gamma`` (eqs. 21, 27 and 33 of Chatzis et al.,
+    2012). At ``gamma = 0`` this is the classical posterior (a softmax of
+    ``d``).
+
+    Parameters
+    ----------
+    log_weighted_densities : array_like of shape (N, K) or (K,)
+        Log-weighted component densities; any spread is fine (rows are
+        shifted by their maximum, raw densities are never exponentiated).
+    gamma : float
+        Off-diagonal coupling. ``gamma < 0`` is computed by the ``eigh`` path.
+    method : {"auto", "secular", "eigh"}, default "auto"
+        ``"secular"``: roots of the secular equation of the diagonal-plus-
+        rank-one matrix, ``O(K m)`` per point; ``"eigh"``: batched dense
+        eigen-decomposition (reference); ``"auto"``: ``"eigh"`` for at most
+        8 rows (where call overhead dominates), ``"secular"`` otherwise.
+
+    Returns
+    -------
+    ndarray of shape (N, K) (or (K,) for 1-D input)
+        Non-negative rows summing to one.
+    """
+    d, g, one_d = _check_inputs(log_weighted_densities, gamma)
+    resp, _ = _dispatch(d, g, _check_method(method))
+    return resp[0] if one_d else resp
+
+
+def log_trace_exp(log_weighted_densities: Any, gamma: float, *,
+                  method: str = "auto") -> np.ndarray:
+    """``log tr exp(A)`` for every row (the numerator of eqs. 23 and 31).
+
+    At ``gamma = 0`` this is ``logsumexp(d)``, the GMM log-likelihood.
+    Parameters as in :func:`responsibilities`; returns shape (N,) (or a float
+    array of shape () for 1-D input).
+    """
+    d, g, one_d = _check_inputs(log_weighted_densities, gamma)
+    _, lt = _dispatch(d, g, _check_method(method))
+    return lt[0] if one_d else lt
+
+
+def density_matrices(log_weighted_densities: Any, gamma: float) -> np.ndarray:
+    """The full density matrices ``exp(A) / tr exp(A)``; shape (N, K, K).
+
+    Computed by a batched eigen-decomposition of the row-shifted ``A``
+    (``O(K^3)`` per point; for illustrations and tests). Every matrix is
+    symmetric positive semidefinite with trace one.
+    """
+    d, g, one_d = _check_inputs(log_weighted_densities, gamma)
+    s = d - d.max(axis=1, keepdims=True)
+    _, V, w = _eigh_parts(s, g)
+    rho = np.einsum("nkj,nj,nlj->nkl", V, w, V) / w.sum(axis=1)[:, None, None]
+    rho = 0.5 * (rho + np.swapaxes(rho, 1, 2))
+    return rho[0] if one_d else rho
+
+
+# ---------------------------------------------------------------- QGMM
+class QGMM(GMM):
+    """Quantum Gaussian mixture model (Chatzis et al., 2012, Sec. IV).
+
+    The likelihood of a point is approximated by (23),
+    ``p(x) ~ tr exp(A(x)) / tr exp(-Psi)`` with ``-Psi = diag(log pi - gamma)
+    + gamma 1 1^T``; it is not normalised (the approximation drops the exact
+    normalising integral) and equals the GMM likelihood at ``gamma = 0``.
+    Training alternates the quantum responsibilities (27) with the weighted
+    estimators (24)-(26) (EM's M-step); unlike EM, these updates are not
+    guaranteed to increase (23): the history is kept in
+    ``log_likelihood_history_`` and ``monotone_`` tells whether it never
+    decreased (beyond ``1e-9`` per sample).
+
+    Parameters
+    ----------
+    n_components : int
+    gamma : float, default 2.0
+        Off-diagonal entry of the density-matrix exponent (the paper's value
+        is 2).
+    n_init, max_iter, tol, reg_covar, init, random_state
+        As for :class:`lfdtext.GMM` (same initialisation, same stopping rule,
+        applied to the mean of log (23) per sample).
+
+    Attributes
+    ----------
+    weights_, means_, covariances_, covariances_cholesky_, precisions_cholesky_
+        As for :class:`lfdtext.GMM`.
+    lower_bound_ : float
+        Mean log (23) per training sample at the end.
+    log_likelihood_history_ : ndarray
+        Mean log (23) per sample after initialisation and after every
+        iteration of the kept run.
+    monotone_ : bool
+        Whether ``log_likelihood_history_`` never decreased.
+    """
+
+    def __init__(self, n_components: int, *, gamma: float = 2.0, n_init: int = 1,
+                 max_iter: int = 100, tol: float = 1e-6, reg_covar: float = 1e-6,
+                 init: str = "kmeans++", random_state: Any = None) -> None:
+        super().__init__(n_components, n_init=n_init, max_iter=max_iter, tol=tol,
+                         reg_covar=reg_covar, init=init, random_state=random_state)
+        self.gamma = gamma
+
+    def _gamma(self) -> float:
+        return check_float(self.gamma, "gamma")
+
+    def _log_normaliser(self, log_weights: np.ndarray) -> float:
+        """``log tr exp(-Psi)`` (denominator of eqs. 23 and 31)."""
+        return float(log_trace_exp(log_weights[None, :], self._gamma())[0])
+
+    # EM machinery of GMM, with the quantum E-step.
+    def _e_step(self, X: np.ndarray, log_weights: np.ndarray, means: np.ndarray,
+                prec: np.ndarray) -> tuple[np.ndarray, float]:
+        d = _log_gaussian_prec(X, means, prec) + log_weights
+        resp, lt = _dispatch(d, self._gamma(), "auto")
+        ll = float(np.mean(lt)) - self._log_normaliser(log_weights)
+        self._history.append(ll)
+        with np.errstate(divide="ignore"):
+            return np.log(resp), ll
+
+    def _em_run(self, X: np.ndarray, k: int, rng: np.random.Generator, init: str,
+                max_iter: int, tol: float, reg: float) -> tuple[Any, ...]:
+        self._history: list[float] = []
+        run = super()._em_run(X, k, rng, init, max_iter, tol, reg)
+        self._runs.append((run[0], np.array(self._history)))
+        return run
+
+    def fit(self, X: Any) -> "QGMM":
+        """Fit by the estimators (24)-(27) from the GMM's initialisation.
+
+        Parameters
+        ----------
+        X : array_like of shape (N, D)
+
+        Returns
+        -------
+        QGMM
+            ``self``, fitted.
+        """
+        self._gamma()
+        self._runs: list[tuple[float, np.ndarray]] = []
+        try:
+            super().fit(X)
+            best = max(range(len(self._runs)), key=lambda i: self._runs[i][0])
+            hist = self._runs[best][1]
+        finally:
+            for name in ("_runs", "_history"):
+                self.__dict__.pop(name, None)
+        self.log_likelihood_history_ = hist
+        self.monotone_ = bool(np.all(np.diff(hist) >= -1e-9))
+        return self
+
+    def _weighted_log_prob(self, X: np.ndarray) -> np.ndarray:
+        return (_log_gaussian_prec(X, self.means_, self.precisions_cholesky_)
+                + np.log(self.weights_))
+
+    def score_samples(self, X: Any) -> np.ndarray:
+        """Log of the approximate likelihood (23) of every row; shape (N,)."""
+        X = self._check_X(X)
+        d = self._weighted_log_prob(X)
+        return log_trace_exp(d, self._gamma()) - self._log_normaliser(np.log(self.weights_))
+
+    def predict_proba(self, X: Any) -> np.ndarray:
+        """Quantum responsibilities (27) of every row; shape (N, K)."""
+        X = self._check_X(X)
+        return responsibilities(self._weighted_log_prob(X), self._gamma())
+
+    def predict(self, X: Any) -> np.ndarray:
+        """Component with the largest quantum responsibility; shape (N,)."""
+        return np.argmax(self.predict_proba(X), axis=1)
+
+    def sample(self, n_samples: int = 1, random_state: Any = None):  # type: ignore[override]
+        """Not available: (23) is not a normalised density one could sample."""
+        raise NotImplementedError(
+            "QGMM.sample is not defined: the approximate likelihood (23) is not a "
+            "normalised density; sample from lfdtext.GMM.from_parameters(...) instead"
+        )
+
+    def condition(self, in_idx: Any, x: Any) -> "GMM":  # type: ignore[override]
+        """Not available for the quantum model; use :class:`QGMR` to regress."""
+        raise NotImplementedError("QGMM.condition is not defined; use lfdtext.QGMR")
+
+    def save(self, path: Any) -> None:  # pragma: no cover - simple guard
+        """Not supported yet for QGMM."""
+        raise NotImplementedError("saving a QGMM is not supported")
+
+
+# ---------------------------------------------------------------- QGMR
+class QGMR(GMR):
+    """Quantum-statistical Gaussian mixture regression (Chatzis et al., 2012).
+
+    The local linear models ``A_k x + b_k`` and conditional covariances
+    ``S_k`` are those of :class:`lfdtext.GMR` (eq. 29, 30); only the weights
+    change: ``phi_k(x)`` are the quantum responsibilities (33) of the QGMM of
+    the inputs (31)-(32),
+
+    .. math::
+
+        \\hat y(x) = \\sum_k \\phi_k(x)\\,(A_k x + b_k),\\qquad
+        \\hat\\Sigma(x) = \\sum_k \\phi_k(x)^2 S_k .
+
+    Parameters
+    ----------
+    n_components : int
+    gamma : float, default 2.0
+        Off-diagonal coupling used both in training (27) and in prediction
+        (33).
+    n_init, max_iter, tol, reg_covar, init, random_state
+        Passed to :class:`QGMM` when fitting the joint model.
+    cov_type : {"phi2", "exact"}, default "phi2"
+        ``"phi2"`` is the paper's (30); ``"exact"`` the covariance of the
+        mixture ``sum_k phi_k N(m_k(x), S_k)``.
+
+    Attributes
+    ----------
+    gmm_ : QGMM or GMM
+        The joint mixture (a :class:`QGMM` after :meth:`fit`; whatever was
+        passed to :meth:`from_gmm`).
+    Others as for :class:`lfdtext.GMR`.
+    """
+
+    def __init__(self, n_components: int, *, gamma: float = 2.0, n_init: int = 1,
+                 max_iter: int = 100, tol: float = 1e-6, reg_covar: float = 1e-6,
+                 init: str = "kmeans++", random_state: Any = None,
+                 cov_type: str = "phi2") -> None:
+        super().__init__(n_components, n_init=n_init, max_iter=max_iter, tol=tol,
+                         reg_covar=reg_covar, init=init, random_state=random_state,
+                         cov_type=cov_type)
+        self.gamma = gamma
+
+    def _gmm_params(self) -> dict[str, Any]:
+        p = self.get_params()
+        p.pop("cov_type")
+        return p
+
+    def fit(self, X: Any, Y: Any) -> "QGMR":
+        """Fit the joint QGMM on ``[X, Y]`` by (24)-(27); precompute the local models.
+
+        Parameters
+        ----------
+        X : array_like of shape (N, D_in) or (N,)
+        Y : array_like of shape (N, D_out) or (N,)
+
+        Returns
+        -------
+        QGMR
+            ``self``, fitted.
+        """
+        check_float(self.gamma, "gamma")
+        self._check_cov_type()
+        Xa = check_array(X, "X", ndim=(1, 2))
+        Ya = check_array(Y, "Y", ndim=(1, 2))
+        output_1d = Ya.ndim == 1
+        Xa = Xa[:, None] if Xa.ndim == 1 else Xa
+        Ya = Ya[:, None] if Ya.ndim == 1 else Ya
+        check_consistent_rows(X=Xa, Y=Ya)
+        gmm = QGMM(**self._gmm_params()).fit(np.hstack([Xa, Ya]))
+        d_in, d_out = Xa.shape[1], Ya.shape[1]
+        self._setup(gmm, np.arange(d_in), np.arange(d_in, d_in + d_out))
+        self.output_1d_ = bool(output_1d)
+        return self
+
+    @classmethod
+    def from_gmm(cls, gmm: GMM, in_idx: Any, out_idx: Any, *,  # type: ignore[override]
+                 gamma: float = 2.0, cov_type: str = "phi2") -> "QGMR":
+        """A QGMR from an existing GMM or QGMM (e.g. one fitted by classical EM).
+
+        Parameters
+        ----------
+        gmm : GMM or QGMM
+            Copied; its parameters are used as they are.
+        in_idx, out_idx : sequence of int
+            Input and output dimensions, as for :meth:`lfdtext.GMR.from_gmm`.
+        gamma : float, default 2.0
+            Coupling of the prediction weights (33).
+        cov_type : {"phi2", "exact"}, default "phi2"
+
+        Returns
+        -------
+        QGMR
+        """
+        g = check_float(gamma, "gamma")
+        model = super().from_gmm(gmm, in_idx, out_idx, cov_type=cov_type)
+        model.gamma = g
+        return model
+
+    def _log_h(self, X: np.ndarray) -> np.ndarray:
+        """Log of the quantum weights (33); the classical ones shifted per row
+        are a valid input since ``exp(A + cI)`` only rescales."""
+        log_h = super()._log_h(X)
+        phi = responsibilities(log_h, check_float(self.gamma, "gamma"))
+        with np.errstate(divide="ignore"):
+            return np.log(phi)
+
+    def predict_one(self, x: Any, return_cov: bool = False
+                    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Prediction for a single input point (see :meth:`lfdtext.GMR.predict_one`)."""
+        try:
+            W1 = self._W1
+        except AttributeError:
+            check_is_fitted(self, "gmm_")
+            raise
+        xv = np.asarray(x, dtype=np.float64).reshape(-1)
+        if xv.size != self.n_features_in_:
+            raise ValueError(f"x must hold {self.n_features_in_} value(s), got shape {np.shape(x)}")
+        v = W1 @ xv
+        v += self._c1
+        z = v[: self._nz]
+        lp = self._G1 @ (z * z)
+        lp += self.log_normalisers_
+        if not math.isfinite(lp.max()):
+            if not np.all(np.isfinite(xv)):
+                raise ValueError("x contains NaN or infinity")
+            lp[:] = 0.0
+        h = _dispatch(lp[None, :], check_float(self.gamma, "gamma"), "eigh")[0][0]
+        M = v[self._nz:].reshape(self._k, self.n_outputs_)
+        mean = h @ M
+        if not return_cov:
+            return mean
+        d = self.n_outputs_
+        if self._check_cov_type() == "exact":
+            cov = (h @ self._S_flat).reshape(d, d) + (M.T * h) @ M - np.outer(mean, mean)
+        else:
+            cov = ((h * h) @ self._S_flat).reshape(d, d)
+        return mean, 0.5 * (cov + cov.T)
+
+    def save(self, path: Any) -> None:  # pragma: no cover - simple guard
+        """Not supported yet for QGMR."""
+        raise NotImplementedError("saving a QGMR is not supported")

@@ -1,0 +1,184 @@
+"""Tests of lfdtext.DMP: closed forms, invariances, the scaling pitfalls, bad inputs."""
+import numpy as np
+import pytest
+
+from lfdtext.base import NotFittedError
+from lfdtext.dmp import DMP, similarity_matrix
+
+T = np.linspace(0.0, 1.0, 201)
+S = 10 * T**3 - 15 * T**4 + 6 * T**5  # minimum-jerk time law
+
+
+def _curve(start=(0.0, 0.0), goal=(1.0, 0.0)):
+    """A smooth 2-D stroke from start to goal with a bulge."""
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    d = goal - start
+    n = np.array([-d[1], d[0]])
+    return start + np.outer(S, d) + np.outer(0.4 * np.sin(np.pi * S) + 0.1 * np.sin(3 * np.pi * S), n)
+
+
+@pytest.mark.parametrize("variant", ["ijspeert", "munzer"])
+def test_zero_forcing_is_the_critically_damped_spring(variant):
+    dmp = DMP(10, variant=variant, alpha=20.0).fit(T, _curve())
+    dmp.weights_ = np.zeros_like(dmp.weights_)
+    y0, g = np.array([0.2, -1.0]), np.array([1.5, 0.5])
+    t, Y = dmp.rollout(start=y0, goal=g, duration=2.0, dt=0.01)
+    w = 20.0 / (2 * 2.0)  # alpha / (2 tau)
+    closed = g + np.outer((1 + w * t) * np.exp(-w * t), y0 - g)
+    np.testing.assert_allclose(Y, closed, atol=1e-10)
+
+
+@pytest.mark.parametrize("variant", ["ijspeert", "munzer"])
+def test_reproduces_a_demonstration(variant):
+    P = _curve()
+    dmp = DMP(40, variant=variant).fit(T, P)
+    t, Y = dmp.rollout()
+    np.testing.assert_allclose(t, T, atol=1e-12)
+    amplitude = np.ptp(P, axis=0).max()
+    assert np.sqrt(np.mean((Y - P) ** 2)) < 2e-3 * amplitude
+    assert np.abs(Y[-1] - P[-1]).max() < 2e-3 * amplitude
+
+
+def test_more_basis_functions_fit_better():
+    P = _curve()
+    err = [np.abs(DMP(n).fit(T, P).rollout()[1] - P).max() for n in (5, 15, 40)]
+    assert err[0] > err[1] > err[2]
+
+
+def test_duration_changes_speed_not_path():
+    dmp = DMP(30).fit(T, _curve())
+    _, Y1 = dmp.rollout()
+    t2, Y2 = dmp.rollout(duration=3.0)
+    assert t2[-1] == pytest.approx(3.0)
+    np.testing.assert_allclose(Y2, Y1, atol=1e-12)
+
+
+def test_converges_to_goal_after_the_movement():
+    dmp = DMP(30).fit(T, _curve())
+    t, Y = dmp.rollout(goal=[2.0, 1.0], duration=1.0, dt=0.005)
+    assert np.abs(Y[-1] - [2.0, 1.0]).max() < 0.02
+
+
+def test_translation_invariance():
+    dmp = DMP(30, scaling="similarity").fit(T, _curve())
+    c = np.array([3.0, -2.0])
+    _, Y = dmp.rollout()
+    _, Yc = dmp.rollout(start=dmp.start_ + c, goal=dmp.goal_ + c)
+    np.testing.assert_allclose(Yc, Y + c, atol=1e-10)
+
+
+def test_similarity_scaling_rotates_the_stroke():
+    dmp = DMP(30, scaling="similarity").fit(T, _curve())
+    ang, k = 2.0, 0.5
+    R = k * np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    _, Y = dmp.rollout()
+    _, Yr = dmp.rollout(start=dmp.start_ @ R.T, goal=dmp.goal_ @ R.T)
+    np.testing.assert_allclose(Yr, Y @ R.T, atol=1e-10)
+
+
+def test_diagonal_scaling_mirrors_but_similarity_turns():
+    """Reversing the x displacement: the classic factor mirrors the bulge, a similarity rotates it."""
+    P = _curve()  # bulge towards +y
+    _, Yd = DMP(30, scaling="diagonal").fit(T, P).rollout(goal=[-1.0, 0.0])
+    _, Ys = DMP(30, scaling="similarity").fit(T, P).rollout(goal=[-1.0, 0.0])
+    assert Yd[len(T) // 2, 1] > 0.3  # mirrored in x: the bulge stays on +y
+    assert Ys[len(T) // 2, 1] < -0.3  # half turn: the bulge moves to -y
+    np.testing.assert_allclose(Yd[:, 0], -P[:, 0], atol=5e-3)
+    np.testing.assert_allclose(Ys, -P, atol=5e-3)
+
+
+def test_goal_equal_to_start_is_handled():
+    """A closed loop (start == goal) must reproduce without dividing by zero."""
+    loop = np.column_stack([np.sin(2 * np.pi * S), 1 - np.cos(2 * np.pi * S)])
+    for scaling in ("diagonal", "similarity"):
+        dmp = DMP(40, scaling=scaling).fit(T, loop)
+        _, Y = dmp.rollout()
+        assert np.all(np.isfinite(Y))
+        assert np.abs(Y - loop).max() < 0.02
+        _, Y2 = dmp.rollout(start=[1.0, 1.0], goal=[1.0, 1.0])
+        np.testing.assert_allclose(Y2, Y + 1.0, atol=1e-9)
+    # a vertical stroke: x does not move, so the x factor must fall back to 1
+    vert = np.column_stack([0.05 * np.sin(np.pi * S), -S])
+    _, Y = DMP(30).fit(T, vert).rollout(goal=[0.0, -2.0])
+    assert np.all(np.isfinite(Y)) and abs(Y[-1, 1] + 2.0) < 1e-2
+
+
+def test_batched_rollout_matches_single():
+    dmp = DMP(20, scaling="similarity").fit(T, _curve())
+    goals = np.array([[1.0, 0.0], [0.0, 1.0], [2.0, 2.0]])
+    _, Yb = dmp.rollout(goal=goals)
+    assert Yb.shape == (3, len(T), 2)
+    for b in range(3):
+        np.testing.assert_allclose(Yb[b], dmp.rollout(goal=goals[b])[1], atol=1e-12)
+
+
+def test_explicit_scale():
+    dmp = DMP(30, scaling="none").fit(T, _curve())
+    _, Y = dmp.rollout()
+    _, Y2 = dmp.rollout(start=[0.0, 0.0], goal=[2.0, 0.0], scale=[2.0, 2.0])
+    np.testing.assert_allclose(Y2, 2 * Y, atol=1e-9)
+    with pytest.raises(ValueError, match="scale"):
+        dmp.rollout(scale=np.ones((3, 3)))
+
+
+def test_several_demonstrations_pool_into_their_mean_shape():
+    demos = np.stack([_curve(goal=(1.0, 0.0)) * k for k in (0.8, 1.0, 1.2)])
+    dmp = DMP(30, scaling="similarity").fit(T, demos)
+    np.testing.assert_allclose(dmp.goal_, [1.0, 0.0], atol=1e-12)
+    _, Y = dmp.rollout()
+    np.testing.assert_allclose(Y, _curve(), atol=5e-3)
+
+
+def test_gmr_forcing_term():
+    pytest.importorskip("lfdtext.gmr")
+    from lfdtext.gmr import GMR
+    if GMR is None:
+        pytest.skip("lfdtext.gmr not available")
+    P = _curve()
+    dmp = DMP(forcing="gmr", n_components=12, random_state=0).fit(T, np.stack([P, P * 1.05]))
+    _, Y = dmp.rollout(start=P[0], goal=P[-1])
+    assert np.abs(Y - P).max() < 0.05
+
+
+def test_similarity_matrix_properties():
+    rng = np.random.default_rng(0)
+    for D in (2, 3, 5):
+        a, b = rng.normal(size=D), rng.normal(size=D)
+        M = similarity_matrix(a, b)
+        np.testing.assert_allclose(M @ a, b, atol=1e-12)
+        R = M / (np.linalg.norm(b) / np.linalg.norm(a))
+        np.testing.assert_allclose(R.T @ R, np.eye(D), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        Mh = similarity_matrix(a, -a)
+        np.testing.assert_allclose(Mh @ a, -a, atol=1e-12)
+        assert np.linalg.det(Mh) == pytest.approx(1.0)
+    np.testing.assert_array_equal(similarity_matrix(np.zeros(2), np.ones(2)), np.eye(2))
+
+
+def test_estimator_contract_and_bad_inputs():
+    dmp = DMP(12, variant="munzer")
+    assert dmp.get_params()["n_basis"] == 12 and "munzer" in repr(dmp)
+    with pytest.raises(NotFittedError):
+        dmp.rollout()
+    P = _curve()
+    P0 = P.copy()
+    assert dmp.fit(T, P) is dmp
+    np.testing.assert_array_equal(P, P0)
+    with pytest.raises(ValueError, match="increasing"):
+        DMP().fit(T[::-1], P)
+    with pytest.raises(ValueError, match="NaN"):
+        DMP().fit(T, np.where(P > 0.5, np.nan, P))
+    with pytest.raises(ValueError, match="samples"):
+        DMP().fit(T[:-1], P)
+    with pytest.raises(ValueError, match="n_basis"):
+        DMP(1).fit(T, P)
+    with pytest.raises(TypeError, match="n_basis"):
+        DMP(2.5).fit(T, P)
+    with pytest.raises(ValueError, match="variant"):
+        DMP(variant="rhythmic").fit(T, P)
+    with pytest.raises(ValueError, match="scaling"):
+        DMP(scaling="mirror").fit(T, P)
+    with pytest.raises(ValueError, match="start"):
+        dmp.rollout(start=[0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="duration"):
+        dmp.rollout(duration=-1.0)

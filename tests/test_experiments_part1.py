@@ -1,0 +1,231 @@
+"""The Part I experiments (GMM and GMR of handwritten letters) at default scale.
+
+Each experiment runs once per module (about 15 s together); the tests check
+closed-form relations between its numbers and sanity bounds that a model that
+learnt nothing would fail.
+"""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from lfdtext.experiments import registry
+from lfdtext.experiments import gmm_letters, gmr_letters
+
+
+@pytest.fixture(scope="module")
+def gmm_result():
+    res = gmm_letters.run("default")
+    yield res
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
+@pytest.fixture(scope="module")
+def gmr_result():
+    res = gmr_letters.run("default")
+    yield res
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
+def test_both_registered():
+    reg = registry()
+    assert "gmm-letters" in reg and "gmr-letters" in reg
+    assert reg["gmm-letters"][1] is gmm_letters.run
+    assert reg["gmr-letters"][1] is gmr_letters.run
+
+
+@pytest.mark.parametrize("mod", [gmm_letters, gmr_letters])
+def test_bad_scale(mod):
+    with pytest.raises(ValueError, match="scale"):
+        mod.run("huge")
+
+
+# ------------------------------------------------------------------ GMM
+def test_letter_points_layout():
+    X, demos = gmm_letters.letter_points("G", stride=4)
+    n_demos = demos.shape[0]
+    assert X.shape == (n_demos * 50, 3)
+    np.testing.assert_allclose(X[:50, 0], np.arange(0, 200, 4) * 0.01)
+    np.testing.assert_array_equal(X[50:100, 1:], demos[1, ::4])
+    with pytest.raises(ValueError, match="stride"):
+        gmm_letters.letter_points("G", stride=0)
+    with pytest.raises(ValueError, match="letter"):
+        gmm_letters.letter_points("7")
+
+
+def test_em_curve_never_decreases(gmm_result):
+    for letter, curve in gmm_result.data["em_curves"].items():
+        assert curve.size == gmm_letters.SETTINGS["default"]["em_iters"]
+        assert np.all(np.diff(curve) >= -1e-10), letter
+        assert curve[-1] > curve[0], letter
+
+
+def test_em_curve_is_a_prefix_of_a_long_run():
+    X, _ = gmm_letters.letter_points("S", stride=8)
+    trace = gmm_letters.em_trace(X, 4, 12, random_state=3)
+    import warnings
+
+    from lfdtext import GMM
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        g = GMM(4, max_iter=12, tol=0.0, random_state=3).fit(X)
+    assert trace[-1] == pytest.approx(g.lower_bound_, abs=1e-12)
+    # and the recorded value is the mean log-likelihood of the final parameters
+    assert g.score(X) == pytest.approx(trace[-1], abs=1e-10)
+
+
+def test_bic_aic_closed_form(gmm_result):
+    d = gmm_result.data
+    k = d["k_range"]
+    for letter in d["bic"]:
+        n = d["points"][letter].shape[0]
+        dim = 3
+        n_par = (k - 1) + k * dim + k * dim * (dim + 1) // 2
+        np.testing.assert_allclose(d["bic"][letter], -2 * d["loglik"][letter] + n_par * np.log(n),
+                                   rtol=1e-10)
+        np.testing.assert_allclose(d["aic"][letter], -2 * d["loglik"][letter] + 2 * n_par,
+                                   rtol=1e-10)
+
+
+def test_bic_choice_plausible_and_below_aic(gmm_result):
+    d = gmm_result.data
+    for letter in d["bic"]:
+        # a letter needs several Gaussians along its stroke, far fewer than 15
+        assert 4 <= d["k_bic"][letter] <= 14, letter
+        # log N > 2, so AIC penalises parameters less and cannot pick a smaller K
+        assert d["k_aic"][letter] >= d["k_bic"][letter], letter
+        # the elbow diagnostic can only lie at or below the minimum
+        assert 1 <= d["k_elbow"][letter] <= d["k_bic"][letter], letter
+        # the minimum is a real minimum of the stored curve
+        assert d["bic"][letter].min() == d["bic"][letter][list(d["k_range"]).index(d["k_bic"][letter])]
+
+
+def test_bic_elbow_closed_form():
+    bic = np.array([100.0, 40.0, 12.0, 4.0, 0.0, 2.0])
+    # total drop 100; within 5 of the minimum first at K = 4 (value 4)
+    assert gmm_letters.bic_elbow(bic, np.arange(1, 7)) == 4
+    assert gmm_letters.bic_elbow(bic, np.arange(1, 7), fraction=0.0) == 5
+    with pytest.raises(ValueError, match="k_range"):
+        gmm_letters.bic_elbow(bic, np.arange(1, 5))
+
+
+def test_one_gaussian_is_much_worse_than_the_chosen_model(gmm_result):
+    d = gmm_result.data
+    for letter in d["bic"]:
+        assert d["bic"][letter][0] - d["bic"][letter].min() > 1000, letter
+
+
+def test_initialisation_table(gmm_result):
+    d = gmm_result.data
+    n_inits = len(gmm_letters.SETTINGS["default"]["inits"])
+    for letter, ll in d["init_loglik"].items():
+        assert ll.shape == (n_inits, gmm_letters.SETTINGS["default"]["n_seeds"])
+        assert np.all(np.isfinite(ll))
+    t = gmm_result.tables["init"]
+    assert len(t.rows) == n_inits * len(d["init_loglik"])
+    for row in t.rows:
+        assert row[5] <= row[3] <= row[6]          # worst <= mean <= best
+
+
+def test_gaussian_ellipse_radius():
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    mean = np.array([[0.3, -0.1]])
+    cov = np.array([[[0.04, 0.015], [0.015, 0.02]]])
+    (patch,) = gmm_letters.plot_gaussian_ellipses(ax, mean, cov, n_std=2.0)
+    pts = patch.get_xy() - mean[0]
+    maha = np.einsum("ni,ij,nj->n", pts, np.linalg.inv(cov[0]), pts)
+    np.testing.assert_allclose(np.sqrt(maha), 2.0, rtol=1e-10)
+    with pytest.raises(ValueError, match="covariances"):
+        gmm_letters.plot_gaussian_ellipses(ax, mean, cov[:, :1, :1])
+    plt.close(fig)
+
+
+def test_gmm_figures(gmm_result):
+    assert set(gmm_result.figures) == {"em", "init", "selection", "models"}
+
+
+# ------------------------------------------------------------------ GMR
+def test_trajectory_rmse_closed_form():
+    a = np.zeros((4, 2))
+    b = np.array([[3.0, 4.0]] * 4)          # distance 5 at every step
+    assert gmr_letters.trajectory_rmse(a, b) == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="shape"):
+        gmr_letters.trajectory_rmse(a, b[:3])
+
+
+def test_demo_points_layout():
+    demos = np.arange(2 * 6 * 2, dtype=float).reshape(2, 6, 2)
+    t, P = gmr_letters.demo_points(demos, stride=2)
+    np.testing.assert_allclose(t[:, 0], np.tile([0.0, 0.02, 0.04], 2))
+    np.testing.assert_array_equal(P, demos[:, ::2].reshape(-1, 2))
+    with pytest.raises(ValueError, match="demos"):
+        gmr_letters.demo_points(demos[0])
+
+
+def test_coverage_of_samples_from_the_gaussian():
+    rng = np.random.default_rng(0)
+    n = 20000
+    cov = np.array([[0.5, 0.2], [0.2, 0.3]])
+    mean = rng.normal(size=(n, 2))
+    pts = mean + rng.multivariate_normal(np.zeros(2), cov, size=n)
+    c = gmr_letters.coverage(mean, np.broadcast_to(cov, (n, 2, 2)), pts)
+    assert c == pytest.approx(0.9545, abs=0.006)
+    assert chi2.ppf(0.9545, 2) == pytest.approx(6.18, abs=0.01)
+
+
+def test_gmr_beats_the_trivial_baseline(gmr_result):
+    d = gmr_result.data
+    for letter, rmse in d["multi_rmse"].items():
+        best = rmse.mean(axis=(1, 2)).min()
+        # holding the start point is far off; GMR must be well below it
+        assert d["baseline_start"][letter] > 0.3, letter
+        assert best < 0.4 * d["baseline_start"][letter], letter
+        assert best < 0.12, letter
+
+
+def test_gmr_approaches_the_pointwise_mean(gmr_result):
+    """With demonstrations aligned in time, E[p | t] is close to their average."""
+    d = gmr_result.data
+    for letter, rmse in d["multi_rmse"].items():
+        best = rmse.mean(axis=(1, 2)).min()
+        assert best < 1.1 * d["baseline_mean"][letter], letter
+
+
+def test_one_shot_reproduction(gmr_result):
+    d = gmr_result.data
+    for letter, err in d["one_shot_self"].items():
+        mean_err = err.mean(axis=1)
+        assert mean_err[-1] < 0.02, letter                 # K = 15 follows its demo closely
+        assert mean_err[-1] < 0.2 * mean_err[0], letter     # and far better than K = 2
+        # a single demonstration does not generalise to the others as well as it fits itself
+        assert d["one_shot_others"][letter][-1].mean() > 3 * mean_err[-1], letter
+        assert d["one_shot_baseline_start"][letter] > 10 * mean_err[-1], letter
+
+
+def test_phi2_covariance_is_smaller_than_exact(gmr_result):
+    d = gmr_result.data
+    for letter, band in d["band"].items():
+        _, c_exact = band["exact"]
+        _, c_phi2 = band["phi2"]
+        # sum h^2 S <= sum h S <= sum h (S + m m^T) - mu mu^T  (Loewner order)
+        gap = np.linalg.eigvalsh(c_exact - c_phi2)
+        assert gap.min() > -1e-12, letter
+        assert d["coverage"][letter]["phi2"] <= d["coverage"][letter]["exact"], letter
+        assert d["mean_std"][letter]["phi2"] < d["mean_std"][letter]["exact"], letter
+        assert 0.5 < d["coverage"][letter]["exact"] <= 1.0, letter
+
+
+def test_gmr_tables_and_figures(gmr_result):
+    assert set(gmr_result.tables) == {"multi", "one_shot", "baselines", "covariance"}
+    assert set(gmr_result.figures) == {"rmse", "bands", "covariance"}
+    n_k = len(gmr_letters.SETTINGS["default"]["k_values"])
+    assert len(gmr_result.tables["multi"].rows) == n_k * len(gmr_result.data["multi_rmse"])

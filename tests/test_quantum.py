@@ -1,0 +1,382 @@
+"""Tests of lfdtext.quantum: quantum responsibilities, QGMM and QGMR.
+
+Oracles: scipy.linalg.expm on small matrices, a closed form for K = 2, an
+extended-precision Jacobi eigen-solver for widely spread log-densities, and
+the classical GMM/GMR at gamma = 0.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.special import logsumexp, softmax
+from scipy.stats import multivariate_normal
+
+from lfdtext import GMM, GMR, QGMM, QGMR
+from lfdtext.base import NotFittedError
+from lfdtext.quantum import density_matrices, log_trace_exp, responsibilities
+
+METHODS = ["secular", "eigh"]
+
+
+def _matrix(d, gamma):
+    d = np.asarray(d, dtype=float)
+    A = np.full((d.size, d.size), float(gamma))
+    np.fill_diagonal(A, d)
+    return A
+
+
+def _expm_oracle(d, gamma):
+    d = np.asarray(d, dtype=float)
+    E = sl.expm(_matrix(d, gamma) - d.max() * np.eye(d.size))
+    return np.diag(E) / np.trace(E), d.max() + np.log(np.trace(E))
+
+
+def _jacobi_oracle(d, gamma, sweeps=60):
+    """Diagonal of exp(A)/tr exp(A) by cyclic Jacobi in extended precision."""
+    A = _matrix(np.asarray(d) - np.max(d), gamma).astype(np.longdouble)
+    k = A.shape[0]
+    V = np.eye(k, dtype=np.longdouble)
+    for _ in range(sweeps):
+        off = np.sqrt(np.sum(np.triu(A, 1) ** 2))
+        if off == 0:
+            break
+        for p in range(k - 1):
+            for q in range(p + 1, k):
+                if A[p, q] == 0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2 * A[p, q])
+                if theta == 0:
+                    t = 1
+                elif abs(theta) > 1e150:
+                    t = 1 / (2 * theta)
+                else:
+                    t = np.sign(theta) / (abs(theta) + np.sqrt(theta * theta + 1))
+                c = 1 / np.sqrt(t * t + 1)
+                s = t * c
+                J = np.eye(k, dtype=np.longdouble)
+                J[p, p] = J[q, q] = c
+                J[p, q], J[q, p] = s, -s
+                A = J.T @ A @ J
+                V = V @ J
+    lam = np.diag(A)
+    w = np.exp(lam - lam.max())
+    return (V * V) @ w / w.sum()
+
+
+def _toy_gmm(k=4, d_in=2, d_out=2, seed=0):
+    rng = np.random.default_rng(seed)
+    d = d_in + d_out
+    means = rng.normal(scale=2.0, size=(k, d))
+    B = rng.normal(size=(k, d, d))
+    covs = B @ np.swapaxes(B, 1, 2) / d + 0.2 * np.eye(d)
+    w = rng.uniform(0.5, 1.5, size=k)
+    return GMM.from_parameters(w / w.sum(), means, covs, random_state=seed)
+
+
+# ---------------------------------------------------------------- responsibilities
+@pytest.mark.parametrize("method", METHODS)
+def test_gamma_zero_is_classical_posterior(method):
+    rng = np.random.default_rng(1)
+    d = rng.normal(scale=50.0, size=(40, 6))
+    np.testing.assert_allclose(responsibilities(d, 0.0, method=method), softmax(d, axis=1),
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log_trace_exp(d, 0.0, method=method), logsumexp(d, axis=1),
+                               rtol=1e-13)
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("gamma", [1e-6, 0.3, 2.0, 7.0, -1.5])
+def test_matches_expm(method, gamma):
+    rng = np.random.default_rng(2)
+    for k in (1, 2, 3, 5, 8):
+        for scale in (1e-3, 0.5, 5.0, 60.0):
+            d = rng.normal(scale=scale, size=k) + 17.0
+            expect, log_tr = _expm_oracle(d, gamma)
+            got = responsibilities(d, gamma, method=method)
+            np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(log_trace_exp(d, gamma, method=method), log_tr,
+                                       rtol=1e-12)
+
+
+def test_batch_equals_rows_and_methods_agree():
+    rng = np.random.default_rng(3)
+    d = rng.normal(scale=20.0, size=(300, 7))
+    d[::7, 2] = d[::7, 5]          # exact ties
+    d[::11] = 3.0                  # all components equal
+    a = responsibilities(d, 2.0, method="secular")
+    b = responsibilities(d, 2.0, method="eigh")
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    for i in (0, 7, 11, 50):
+        np.testing.assert_allclose(a[i], _expm_oracle(d[i], 2.0)[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a[11], np.full(7, 1 / 7), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("spread", [1e2, 1e3, 1e4])
+def test_two_components_closed_form_any_spread(spread):
+    # exp of [[a, g], [g, b]]: diag/trace = 1/2 +- cos(theta) tanh(r) / 2
+    for gamma in (0.5, 2.0):
+        a, b = 0.0, -spread
+        r = np.hypot((a - b) / 2, gamma)
+        cos = (a - b) / (2 * r)
+        second = 0.5 * (1 - cos * np.tanh(r))
+        # stable form of 1 - cos: sin^2 / (1 + cos), sin = gamma / r
+        second_stable = 0.5 * ((gamma / r) ** 2 / (1 + cos))
+        for method in METHODS:
+            got = responsibilities([a, b], gamma, method=method)
+            assert np.all(np.isfinite(got))
+            np.testing.assert_allclose(got[1], second_stable, rtol=1e-9)
+            np.testing.assert_allclose(got[0], 1 - second, rtol=0, atol=1e-15)
+
+
+def test_widely_spread_log_densities_match_extended_precision():
+    rng = np.random.default_rng(4)
+    for k in (3, 5):
+        for _ in range(3):
+            d = np.sort(rng.uniform(-1e4, 0.0, size=k))
+            d[-1] = 0.0
+            d[-2] = -rng.uniform(0, 3)        # a close competitor
+            d = rng.permutation(d) + 1e4      # shifted: raw exp would overflow
+            expect = _jacobi_oracle(d, 2.0).astype(float)
+            got = responsibilities(d, 2.0, method="secular")
+            assert np.all(np.isfinite(got))
+            np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)
+            # the small entries are right relatively too (polynomial tails)
+            small = expect < 1e-3
+            np.testing.assert_allclose(got[small], expect[small], rtol=1e-9)
+            assert np.isfinite(log_trace_exp(d, 2.0))
+
+
+def test_quantum_tail_is_polynomial_not_exponential():
+    # A component Delta nats below the best keeps weight ~ (gamma/Delta)^2,
+    # where the classical posterior gives exp(-Delta).
+    for delta in (100.0, 1000.0):
+        phi = responsibilities([0.0, -delta], 2.0)
+        assert phi[1] == pytest.approx((2.0 / delta) ** 2, rel=0.05)
+        assert softmax([0.0, -delta])[1] < 1e-40
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_permutation_and_shift_invariance(method):
+    rng = np.random.default_rng(5)
+    d = rng.normal(scale=10.0, size=(50, 6))
+    perm = rng.permutation(6)
+    base = responsibilities(d, 2.0, method=method)
+    np.testing.assert_allclose(responsibilities(d[:, perm], 2.0, method=method), base[:, perm],
+                               rtol=0, atol=1e-12)
+    shift = rng.normal(scale=1e3, size=(50, 1))
+    np.testing.assert_allclose(responsibilities(d + shift, 2.0, method=method), base,
+                               rtol=0, atol=1e-11)
+    np.testing.assert_allclose(log_trace_exp(d + shift, 2.0, method=method),
+                               log_trace_exp(d, 2.0, method=method) + shift[:, 0], rtol=1e-12)
+
+
+def test_density_matrices_trace_one_psd_and_diagonal():
+    rng = np.random.default_rng(6)
+    d = rng.normal(scale=30.0, size=(100, 5))
+    for gamma in (-1.0, 0.0, 0.5, 2.0, 10.0):
+        rho = density_matrices(d, gamma)
+        np.testing.assert_allclose(np.trace(rho, axis1=1, axis2=2), 1.0, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(rho, np.swapaxes(rho, 1, 2), rtol=0, atol=1e-15)
+        assert np.linalg.eigvalsh(rho).min() > -1e-14
+        np.testing.assert_allclose(np.diagonal(rho, axis1=1, axis2=2),
+                                   responsibilities(d, gamma), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(rho[3], sl.expm(_matrix(d[3], gamma) - d[3].max() * np.eye(5))
+                                   / np.trace(sl.expm(_matrix(d[3], gamma) - d[3].max()
+                                                      * np.eye(5))), rtol=0, atol=1e-12)
+
+
+def test_born_rule_example():
+    # The four-state example of Sec. III: u = (1/2, 0, sqrt(3)/2, 0).
+    u = np.array([0.5, 0.0, np.sqrt(3) / 2, 0.0])
+    Phi = np.outer(u, u)
+    assert np.trace(Phi) == pytest.approx(1.0)
+    np.testing.assert_allclose(np.diag(Phi), [0.25, 0, 0.75, 0], atol=1e-15)
+    assert u @ Phi @ u == pytest.approx(1.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-300, 300), min_size=1, max_size=7),
+       st.floats(0.0, 20.0))
+def test_property_rows_are_probabilities_matching_eigh(values, gamma):
+    d = np.array(values)
+    got = responsibilities(d, gamma, method="secular")
+    assert np.all(got >= 0) and got.sum() == pytest.approx(1.0, abs=1e-13)
+    np.testing.assert_allclose(got, responsibilities(d, gamma, method="eigh"),
+                               rtol=0, atol=1e-11)
+
+
+def test_inputs_not_modified():
+    d = np.array([[0.0, -3.0, -3.0, 5.0]])
+    keep = d.copy()
+    responsibilities(d, 2.0)
+    density_matrices(d, 2.0)
+    np.testing.assert_array_equal(d, keep)
+
+
+def test_bad_inputs_raise():
+    with pytest.raises(ValueError, match="log_weighted_densities"):
+        responsibilities([[0.0, np.nan]], 2.0)
+    with pytest.raises(ValueError, match="log_weighted_densities"):
+        responsibilities(np.zeros((2, 2, 2)), 2.0)
+    with pytest.raises(ValueError, match="log_weighted_densities"):
+        responsibilities([[0.0, np.inf]], 2.0)
+    with pytest.raises(TypeError, match="gamma"):
+        responsibilities([0.0, 1.0], "2")
+    with pytest.raises(ValueError, match="gamma"):
+        responsibilities([0.0, 1.0], np.inf)
+    with pytest.raises(ValueError, match="method"):
+        responsibilities([0.0, 1.0], 2.0, method="fast")
+    with pytest.raises(TypeError, match="log_weighted_densities"):
+        responsibilities(None, 2.0)
+
+
+# ---------------------------------------------------------------- QGMM
+def test_qgmm_gamma_zero_is_gmm():
+    rng = np.random.default_rng(7)
+    X = np.vstack([rng.normal(loc=c, size=(80, 2)) for c in ((0, 0), (4, 1), (1, 5))])
+    g = GMM(3, random_state=3).fit(X)
+    q = QGMM(3, gamma=0.0, random_state=3).fit(X)
+    np.testing.assert_allclose(q.means_, g.means_, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(q.covariances_, g.covariances_, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(q.score_samples(X), g.score_samples(X), rtol=1e-12)
+    np.testing.assert_allclose(q.predict_proba(X), g.predict_proba(X), rtol=0, atol=1e-12)
+    assert q.monotone_                         # EM never decreases the likelihood
+    assert q.log_likelihood_history_.size == q.n_iter_ + 1
+
+
+def test_qgmm_fits_and_records_history():
+    rng = np.random.default_rng(8)
+    X = np.vstack([rng.normal(loc=c, scale=0.5, size=(60, 2)) for c in ((0, 0), (4, 1))])
+    q = QGMM(2, gamma=2.0, random_state=0, max_iter=200).fit(X)
+    assert np.all(np.isfinite(q.log_likelihood_history_))
+    assert q.lower_bound_ == pytest.approx(q.log_likelihood_history_[-1])
+    assert q.lower_bound_ == pytest.approx(q.score(X), rel=1e-9)
+    np.testing.assert_allclose(q.predict_proba(X).sum(axis=1), 1.0, atol=1e-12)
+    # the estimators (24)-(26) are the M-step with the quantum responsibilities
+    resp = q.predict_proba(X)
+    assert q.weights_.sum() == pytest.approx(1.0)
+    assert set(q.predict(X)) <= {0, 1}
+    assert resp.min() > 0          # polynomial tails: nobody gets exactly zero
+    assert q.get_params()["gamma"] == 2.0
+    assert "gamma=" not in repr(QGMM(2)) and "gamma=3" in repr(QGMM(2, gamma=3))
+
+
+def test_qgmm_bad_inputs():
+    with pytest.raises(TypeError, match="gamma"):
+        QGMM(2, gamma="big").fit(np.zeros((10, 2)) + np.arange(10)[:, None])
+    with pytest.raises(NotFittedError):
+        QGMM(2).predict_proba(np.zeros((3, 2)))
+    q = QGMM(1).fit(np.random.default_rng(0).normal(size=(20, 2)))
+    with pytest.raises(ValueError, match="X"):
+        q.score_samples(np.zeros((3, 3)))
+    with pytest.raises(NotImplementedError):
+        q.sample(3)
+
+
+# ---------------------------------------------------------------- QGMR
+@pytest.mark.parametrize("cov_type", ["phi2", "exact"])
+def test_qgmr_gamma_zero_equals_gmr(cov_type):
+    gmm = _toy_gmm()
+    X = np.random.default_rng(9).normal(scale=3.0, size=(200, 2))
+    g = GMR.from_gmm(gmm, [0, 1], [2, 3], cov_type=cov_type)
+    q = QGMR.from_gmm(gmm, [0, 1], [2, 3], gamma=0.0, cov_type=cov_type)
+    mg, cg = g.predict(X, return_cov=True)
+    mq, cq = q.predict(X, return_cov=True)
+    np.testing.assert_allclose(mq, mg, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cq, cg, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(q.responsibilities(X), g.responsibilities(X), rtol=0, atol=1e-12)
+    for x in X[:5]:
+        np.testing.assert_allclose(q.predict_one(x), g.predict_one(x), rtol=0, atol=1e-12)
+
+
+def test_qgmr_prediction_formulas():
+    gmm = _toy_gmm(k=5, seed=2)
+    q = QGMR.from_gmm(gmm, [0, 1], [2, 3], gamma=2.0)
+    X = np.random.default_rng(10).normal(scale=2.0, size=(30, 2))
+    # independent construction: weights from the input-marginal QGMM (31)-(33)
+    marg = gmm.marginal([0, 1])
+    d = np.log(marg.weights_) + np.column_stack([
+        multivariate_normal(marg.means_[j], marg.covariances_[j]).logpdf(X) for j in range(5)])
+    phi = np.array([_expm_oracle(row, 2.0)[0] for row in d])
+    np.testing.assert_allclose(q.responsibilities(X), phi, rtol=0, atol=1e-12)
+    S = gmm.covariances_
+    mu = gmm.means_
+    mean = np.zeros((30, 2))
+    cov = np.zeros((30, 2, 2))
+    for j in range(5):
+        A = S[j][2:, :2] @ np.linalg.inv(S[j][:2, :2])
+        m = mu[j, 2:] + (X - mu[j, :2]) @ A.T                          # (29)
+        Sc = S[j][2:, 2:] - A @ S[j][:2, 2:]
+        mean += phi[:, j:j + 1] * m
+        cov += (phi[:, j] ** 2)[:, None, None] * Sc                    # (30)
+    mq, cq = q.predict(X, return_cov=True)
+    np.testing.assert_allclose(mq, mean, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(cq, cov, rtol=0, atol=1e-10)
+    for i in range(3):
+        a, b = q.predict_one(X[i], return_cov=True)
+        np.testing.assert_allclose(a, mean[i], atol=1e-10)
+        np.testing.assert_allclose(b, cov[i], atol=1e-10)
+
+
+def test_qgmr_fit_predict_and_contract():
+    x = np.linspace(0, 1, 150)
+    y = np.sin(2 * np.pi * x)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = QGMR(5, gamma=0.5, random_state=0, max_iter=300).fit(x, y)
+    assert isinstance(model.gmm_, QGMM) and model.gmm_.gamma == 0.5
+    pred = model.predict(x)
+    assert pred.shape == (150,) and np.all(np.isfinite(pred))
+    assert np.corrcoef(pred, y)[0, 1] > 0.9
+    assert model.get_params()["gamma"] == 0.5
+    assert model.set_params(gamma=1.0) is model and model.gamma == 1.0
+    q0 = QGMR.from_gmm(model.gmm_, [0], [1])
+    assert q0.gamma == 2.0                      # taken from the argument default
+
+
+def test_qgmm_training_collapses_at_large_gamma_whatever_the_scaling():
+    # Known degenerate behaviour of (24)-(27): with gamma = 2 the components of
+    # this small 1-D data set are pulled onto the global mean. Full-covariance
+    # log-density differences are affine invariant, so rescaling the data
+    # (standardisation) gives the same fit.
+    x = np.linspace(0, 1, 150)
+    X = np.column_stack([x, np.sin(2 * np.pi * x)])
+    fits = []
+    for scale in (1.0, 10.0):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            q = QGMM(5, gamma=2.0, random_state=0, reg_covar=0.0).fit(X * scale)
+        fits.append(q.means_ / scale)
+    assert np.ptp(fits[0][:, 0]) < 1e-3                 # all means on one point
+    np.testing.assert_allclose(fits[0], X.mean(axis=0)[None, :].repeat(5, 0), atol=1e-3)
+    np.testing.assert_allclose(fits[0], fits[1], atol=1e-8)
+
+
+def test_qgmr_bad_inputs():
+    gmm = _toy_gmm()
+    with pytest.raises(TypeError, match="gmm"):
+        QGMR.from_gmm("not a gmm", [0], [1])
+    with pytest.raises(TypeError, match="gamma"):
+        QGMR.from_gmm(gmm, [0, 1], [2, 3], gamma="2")
+    with pytest.raises(ValueError, match="in_idx"):
+        QGMR.from_gmm(gmm, [0, 7], [2, 3])
+    q = QGMR.from_gmm(gmm, [0, 1], [2, 3])
+    with pytest.raises(ValueError, match="X"):
+        q.predict(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="X"):
+        q.predict([[0.0, np.nan]])
+    with pytest.raises(ValueError, match="x"):
+        q.predict_one([0.0, 1.0, 2.0])
+    with pytest.raises(NotFittedError):
+        QGMR(2).predict(np.zeros((2, 1)))
+    with pytest.raises(ValueError, match="row counts"):
+        QGMR(2).fit(np.zeros((5, 1)), np.zeros((4, 1)))
+    X = np.zeros((3, 2))
+    keep = X.copy()
+    q.predict(X)
+    np.testing.assert_array_equal(X, keep)
