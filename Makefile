@@ -11,6 +11,9 @@ SYSTEM_PACKAGES := chromium chromium-driver libosmesa6 libegl-mesa0 libgl1-mesa-
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
+# one BLAS thread: the models here are many small factorisations, which
+# threaded OpenBLAS slows down on a two-core machine
+export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: all book test unit nbval book-strict browser bench sysdeps venv clean
 

@@ -200,7 +200,10 @@ class GMR(BaseEstimator):
                 f"in_idx and out_idx must not share dimensions, both hold "
                 f"{np.intersect1d(i, o).tolist()}"
             )
-        params = gmm.get_params()
+        # Keep the mixture's settings that this class accepts (a QGMM also has
+        # ``gamma``, which a plain GMR does not take).
+        accepted = set(cls._param_names()) - {"cov_type"}
+        params = {k: v for k, v in gmm.get_params().items() if k in accepted}
         params["n_components"] = int(gmm.weights_.shape[0])
         model = cls(**params, cov_type=cov_type)
         model._check_cov_type()
@@ -332,6 +335,40 @@ class GMR(BaseEstimator):
         cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
         return out_mean, cov
 
+    def score(self, X: Any, Y: Any) -> float:
+        """Coefficient of determination ``R^2`` of :meth:`predict` on ``(X, Y)``.
+
+        ``R^2 = 1 - sum (y - y_hat)^2 / sum (y - mean(y))^2`` per output
+        column, averaged uniformly over the outputs (the default score of
+        scikit-learn regressors). A constant output column scores 1 if it is
+        predicted exactly and 0 otherwise.
+
+        Parameters
+        ----------
+        X : array_like of shape (N, D_in), or (N,) when ``D_in == 1``
+        Y : array_like of shape (N, D_out), or (N,) when ``D_out == 1``
+
+        Returns
+        -------
+        float
+        """
+        Xa = self._check_X(X)
+        Ya = check_array(Y, "Y", ndim=(1, 2))
+        if Ya.ndim == 1:
+            Ya = Ya[:, None]
+        if Ya.shape[1] != self.n_outputs_:
+            raise ValueError(
+                f"Y must have {self.n_outputs_} column(s), got {Ya.shape[1]} (shape {Ya.shape})"
+            )
+        check_consistent_rows(X=Xa, Y=Ya)
+        pred = np.asarray(self.predict(Xa)).reshape(Ya.shape)
+        resid = np.sum((Ya - pred) ** 2, axis=0)
+        total = np.sum((Ya - Ya.mean(axis=0)) ** 2, axis=0)
+        exact = resid == 0.0
+        r2 = np.where(total > 0.0, 1.0 - resid / np.where(total > 0.0, total, 1.0),
+                      np.where(exact, 1.0, 0.0))
+        return float(np.mean(r2))
+
     def predict_one(self, x: Any, return_cov: bool = False
                     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Fast prediction for a single input point.
@@ -405,8 +442,13 @@ class GMR(BaseEstimator):
     def load(cls, path: str | os.PathLike) -> "GMR":
         """Read a model written by :meth:`save`; raises ValueError for other kinds."""
         arrays, params = load_model(path, "GMR")
-        gmm = GMM._from_state(arrays, params["gmm"], prefix="gmm_")
-        model = cls(**params["estimator"])
-        model._setup(gmm, arrays["in_idx"], arrays["out_idx"])
-        model.output_1d_ = bool(arrays["output_1d"])
+        try:
+            gmm = GMM._from_state(arrays, params["gmm"], prefix="gmm_")
+            model = cls(**params["estimator"])
+            in_idx, out_idx = arrays["in_idx"], arrays["out_idx"]
+            output_1d = bool(arrays["output_1d"])
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"path: {path!r} is an incomplete GMR file ({exc!r})") from None
+        model._setup(gmm, in_idx, out_idx)
+        model.output_1d_ = output_1d
         return model

@@ -29,7 +29,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cholesky, lapack, solve_triangular
+from scipy.linalg import cholesky, eigh, lapack, solve_triangular
 from scipy.optimize import minimize
 
 from lfdtext.base import BaseEstimator, check_is_fitted
@@ -476,13 +476,17 @@ def _pack_multitask(ls: np.ndarray, Lf: np.ndarray, noise: np.ndarray) -> np.nda
     return np.concatenate([np.log(ls), L[np.tril_indices(m)], np.log(noise)])
 
 
-def _kron_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray):
+def _kron_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, *,
+                  overwrite_kx: bool = False):
     """Eigen-factors of ``C = Kf (x) Kx + diag(noise) (x) I``.
 
     Returns ``lx, Ux, lf, P, S`` with ``C^{-1} = (P (x) Ux) diag(1/S) (P (x) Ux)^T``,
-    ``P = D^{-1/2} U_f`` and ``S[i, k] = lx[i] lf[k] + 1``.
+    ``P = D^{-1/2} U_f`` and ``S[i, k] = lx[i] lf[k] + 1``. The ``n x n``
+    eigendecomposition of ``Kx`` is the dominant cost; it uses LAPACK's
+    divide-and-conquer driver (``syevd``), the fastest one for a full set of
+    eigenvectors, and may destroy ``Kx`` when ``overwrite_kx``.
     """
-    lx, Ux = np.linalg.eigh(Kx)
+    lx, Ux = eigh(Kx, driver="evd", overwrite_a=overwrite_kx, check_finite=False)
     np.maximum(lx, 0.0, out=lx)
     s = 1.0 / np.sqrt(noise)
     lf, Uf = np.linalg.eigh(s[:, None] * Kf * s[None, :])
@@ -664,8 +668,7 @@ class MultiTaskGP(BaseEstimator):
             theta = theta0
         ls, Lf, noise = _unpack_multitask(theta, p, m)
         Kf = Lf @ Lf.T
-        Kx = se_ard(Xs, Xs, ls)
-        lx, Ux, lf, P, S = _kron_factors(Kx, Kf, noise)
+        lx, Ux, lf, P, S = _kron_factors(se_ard(Xs, Xs, ls), Kf, noise, overwrite_kx=True)
         self._alpha = Ux @ (((Ux.T @ Ys) @ P) * (1.0 / S)) @ P.T
         self._Ux, self._invS, self._A2 = Ux, 1.0 / S, (P.T @ Kf) ** 2
         self._X = Xs

@@ -550,4 +550,7 @@ class GMM(BaseEstimator):
     def load(cls, path: str | os.PathLike) -> "GMM":
         """Read a model written by :meth:`save`; raises ValueError for other kinds."""
         arrays, params = load_model(path, "GMM")
-        return cls._from_state(arrays, params)
+        try:
+            return cls._from_state(arrays, params)
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"path: {path!r} is an incomplete GMM file ({exc!r})") from None

@@ -1,6 +1,6 @@
 """Saving fitted models as plain ``.npz`` files (no pickle).
 
-A model file holds its numeric arrays under their own names plus three
+A model file holds its numeric arrays under their own names plus four
 small entries:
 
 ``__format__``
@@ -100,6 +100,8 @@ def load_model(path: str | os.PathLike, kind: str) -> tuple[dict[str, np.ndarray
         raise ValueError(f"path: cannot read an lfdtext model from {path!r}: {exc}") from None
     if "__format__" not in contents or str(contents["__format__"]) != FORMAT_TAG:
         raise ValueError(f"path: {path!r} is not an lfdtext model file")
+    if any(name not in contents for name in _RESERVED):
+        raise ValueError(f"path: {path!r} is not an lfdtext model file (header entries missing)")
     version = int(contents["__version__"])
     if version > FORMAT_VERSION:
         raise ValueError(

@@ -58,12 +58,10 @@ Models
 """
 from __future__ import annotations
 
-import copy
 import math
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 
 from lfdtext.base import check_is_fitted
 from lfdtext.gmr import GMR

@@ -130,10 +130,6 @@ def test_several_demonstrations_pool_into_their_mean_shape():
 
 
 def test_gmr_forcing_term():
-    pytest.importorskip("lfdtext.gmr")
-    from lfdtext.gmr import GMR
-    if GMR is None:
-        pytest.skip("lfdtext.gmr not available")
     P = _curve()
     dmp = DMP(forcing="gmr", n_components=12, random_state=0).fit(T, np.stack([P, P * 1.05]))
     _, Y = dmp.rollout(start=P[0], goal=P[-1])

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.stats import multivariate_normal
+from sklearn.base import clone
+from sklearn.metrics import r2_score
 
 from lfdtext import GMM, GMR
 from lfdtext.base import NotFittedError
@@ -224,6 +226,64 @@ def test_deterministic_and_inputs_unchanged():
     np.testing.assert_array_equal(y, yc)
     np.testing.assert_array_equal(q, x[:20])
     assert a.get_params()["n_components"] == 4 and a.cov_type == "exact"
+
+
+def test_sklearn_clone_and_params_round_trip():
+    x, y = sine_data(200)
+    model = GMR(5, n_init=2, max_iter=200, tol=1e-5, reg_covar=1e-5, init="kmeans",
+                random_state=2, cov_type="phi2")
+    c = clone(model)
+    assert c is not model and c.get_params() == model.get_params()
+    assert not hasattr(c, "gmm_")
+    assert GMR(**model.get_params()).get_params() == model.get_params()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        a, b = model.fit(x, y), clone(model).fit(x, y)
+    np.testing.assert_array_equal(a.predict(x, return_cov=True)[1],
+                                  b.predict(x, return_cov=True)[1])
+    # set_params changes the covariance form of an already fitted model
+    _, c_phi2 = a.predict(x[:5], return_cov=True)
+    _, c_exact = a.set_params(cov_type="exact").predict(x[:5], return_cov=True)
+    assert np.all(c_exact[:, 0, 0] >= c_phi2[:, 0, 0])
+
+
+def test_score_is_r2_of_sklearn():
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(300, 2))
+    Y = np.column_stack([np.sin(X[:, 0]) + X[:, 1], X[:, 0] * X[:, 1]])
+    Y += 0.1 * rng.normal(size=Y.shape)
+    model = GMR(4, random_state=0, max_iter=300).fit(X, Y)
+    Xt = rng.normal(size=(100, 2))
+    Yt = np.column_stack([np.sin(Xt[:, 0]) + Xt[:, 1], Xt[:, 0] * Xt[:, 1]])
+    assert model.score(Xt, Yt) == pytest.approx(r2_score(Yt, model.predict(Xt)), abs=1e-12)
+    x, y = sine_data(200)
+    m1 = GMR(6, random_state=0, n_init=2).fit(x, y)
+    assert m1.score(x, y) == pytest.approx(r2_score(y, m1.predict(x)), abs=1e-12)
+    assert m1.score(x, y) > 0.95
+    with pytest.raises(ValueError, match="Y"):
+        model.score(Xt, Yt[:, :1])
+    with pytest.raises(ValueError, match="row counts"):
+        model.score(Xt, Yt[:-1])
+
+
+class _GMMWithExtra(GMM):
+    """A mixture subclass with a parameter that GMR does not take."""
+
+    def __init__(self, n_components, *, extra=1.0, n_init=1, max_iter=100, tol=1e-6,
+                 reg_covar=1e-6, init="kmeans++", random_state=None):
+        super().__init__(n_components, n_init=n_init, max_iter=max_iter, tol=tol,
+                         reg_covar=reg_covar, init=init, random_state=random_state)
+        self.extra = extra
+
+
+def test_from_gmm_ignores_parameters_gmr_does_not_take():
+    w, mu, cov = random_gmm_params(3, 3, seed=4)
+    g = _GMMWithExtra.from_parameters(w, mu, cov, extra=5.0, reg_covar=1e-4)
+    model = GMR.from_gmm(g, [0], [1, 2])
+    assert "extra" not in model.get_params() and model.reg_covar == 1e-4
+    ref = GMR.from_gmm(GMM.from_parameters(w, mu, cov), [0], [1, 2])
+    Xq = np.random.default_rng(0).normal(size=(10, 1))
+    np.testing.assert_allclose(model.predict(Xq), ref.predict(Xq), atol=1e-12)
 
 
 def test_from_gmm_copies_the_model():

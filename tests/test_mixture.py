@@ -6,7 +6,9 @@ import warnings
 import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
+from sklearn.base import clone
 from sklearn.mixture import GaussianMixture
+from sklearn.mixture._gaussian_mixture import _compute_precision_cholesky
 
 from lfdtext import GMM
 from lfdtext.base import NotFittedError
@@ -55,7 +57,8 @@ def test_score_samples_equals_sklearn_for_same_parameters():
     ours = GMM.from_parameters(w, mu, cov)
     sk = GaussianMixture(3)
     sk.weights_, sk.means_, sk.covariances_ = w, mu, cov
-    sk.precisions_cholesky_ = ours.precisions_cholesky_
+    # sklearn's own precision factors, so that nothing of ours enters the oracle
+    sk.precisions_cholesky_ = _compute_precision_cholesky(cov, "full")
     X = np.random.default_rng(1).normal(scale=3.0, size=(200, 4))
     np.testing.assert_allclose(ours.score_samples(X), sk.score_samples(X), rtol=0, atol=1e-10)
     np.testing.assert_allclose(ours.predict_proba(X), sk.predict_proba(X), rtol=0, atol=1e-10)
@@ -210,6 +213,26 @@ def test_inputs_not_modified_and_params_unchanged():
     np.testing.assert_array_equal(X, X_copy)
     assert g.get_params() == before
     assert "GMM(n_components=3" in repr(g)
+
+
+def test_sklearn_clone_and_params_round_trip():
+    """sklearn.base.clone (which checks that __init__ stores its arguments
+    unchanged) gives an unfitted copy that refits to the same model."""
+    X = blobs()
+    g = GMM(3, n_init=2, max_iter=50, tol=1e-5, reg_covar=1e-5, init="kmeans",
+            random_state=4)
+    c = clone(g)
+    assert c is not g and c.get_params() == g.get_params()
+    assert not hasattr(c, "weights_")
+    rebuilt = GMM(**g.get_params())
+    assert rebuilt.get_params() == g.get_params()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        a, b = g.fit(X), clone(g).fit(X)
+    np.testing.assert_array_equal(a.means_, b.means_)
+    assert g.set_params(n_components=2) is g and g.n_components == 2
+    with pytest.raises(ValueError, match="n_comp"):
+        g.set_params(n_comp=2)
 
 
 def test_from_parameters_renormalises_and_copies():

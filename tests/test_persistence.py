@@ -109,3 +109,30 @@ def test_json_safe_params():
     out = json_safe_params({"a": np.int64(3), "b": np.random.default_rng(), "c": "kmeans"})
     assert out == {"a": 3, "b": None, "c": "kmeans"}
     assert isinstance(out["a"], int)
+
+
+def test_incomplete_files_raise_value_error(tmp_path):
+    g = GMM.from_parameters([0.4, 0.6], [[0.0], [1.0]], [[[1.0]], [[2.0]]])
+    g.save(tmp_path / "g.npz")
+    with np.load(tmp_path / "g.npz") as f:
+        contents = dict(f)
+    # a model file without its covariances
+    partial = {k: v for k, v in contents.items() if k != "covariances"}
+    np.savez(tmp_path / "partial.npz", **partial)
+    with pytest.raises(ValueError, match="incomplete GMM"):
+        GMM.load(tmp_path / "partial.npz")
+    # a header without its version entry
+    headless = {k: v for k, v in contents.items() if k != "__version__"}
+    np.savez(tmp_path / "headless.npz", **headless)
+    with pytest.raises(ValueError, match="not an lfdtext model"):
+        GMM.load(tmp_path / "headless.npz")
+    X, Y = data()
+    GMR(2, random_state=0, max_iter=300).fit(X, Y).save(tmp_path / "r.npz")
+    with np.load(tmp_path / "r.npz") as f:
+        contents = {k: v for k, v in dict(f).items() if k != "in_idx"}
+    np.savez(tmp_path / "r2.npz", **contents)
+    with pytest.raises(ValueError, match="incomplete GMR"):
+        GMR.load(tmp_path / "r2.npz")
+    # a missing file names the path
+    with pytest.raises(ValueError, match="nowhere"):
+        GMM.load(tmp_path / "nowhere.npz")

@@ -78,10 +78,12 @@ def test_segmentation_robust_to_noise_and_gentle_touchdown():
 def test_segmentation_hand_made_trace():
     # down 0-20, up (step), down 40-60: two strokes, cuts at the steps
     z = np.concatenate([np.zeros(20), np.full(20, 0.01), np.zeros(20)])
-    assert segment_strokes(z) == [(0, 19), (41, 60)] or segment_strokes(z) == [(0, 20), (40, 60)] \
-        or len(segment_strokes(z)) == 2
-    segs = segment_strokes(z)
-    assert segs[0][0] == 0 and segs[-1][1] == 60 and segs[0][1] <= 20 and segs[1][0] >= 40
+    # the jumps are d_19 and d_39; the samples on either side of a jump count as moving
+    assert segment_strokes(z) == [(0, 19), (41, 60)]
+    # three strokes, the middle one written 2 mm lower than the others: still three
+    z3 = np.concatenate([np.zeros(30), np.full(15, 0.012), np.full(30, -0.002),
+                         np.full(15, 0.012), np.zeros(30)])
+    assert segment_strokes(z3, contact_band=3e-3) == [(0, 29), (46, 74), (91, 120)]
 
 
 def test_segmentation_no_lift_warns_and_bad_inputs():
@@ -145,6 +147,14 @@ def test_pen_path_labels_and_lifts():
     assert p.height[p.strokes[0][1]:p.strokes[1][0]].max() > 0.01
     with pytest.raises(ValueError):
         pen_path([])
+    with pytest.raises(ValueError, match="speed"):
+        pen_path(strokes, speed=0.0)
+    with pytest.raises(ValueError, match="lift"):
+        pen_path(strokes, lift=[0.01, 0.01])
+    with pytest.raises(ValueError, match="touchdown_time"):
+        pen_path(strokes, touchdown_time=-1.0)
+    with pytest.raises(ValueError, match="strokes_uv"):
+        pen_path([np.zeros((3, 3))])
 
 
 # ---------------------------------------------------------------- stroke types
@@ -221,8 +231,12 @@ def test_component_reuse_for_tai(taught):
     g = compose_from_parts("台", taught.by_char())
     assert g.method == "parts" and len(g.strokes) == 5
     assert character_distance(g)[0] < 6.0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="taught"):
         compose_from_parts("台", {})
+    with pytest.raises(ValueError, match="char"):
+        compose_from_parts("花", taught.by_char())  # no component reuse defined
+    with pytest.raises(ValueError, match="parts"):
+        compose_from_parts("台", taught.by_char(), [("去", (3,), (0, 1))])
 
 
 def test_write_text_cli(tmp_path, library):
@@ -232,3 +246,15 @@ def test_write_text_cli(tmp_path, library):
     assert plan.ik_error < 1e-4 and plan.q.shape[1] == 7
     assert np.abs(np.diff(plan.q, axis=0)).max() < 0.1  # smooth joint path
     assert main(["write", "a"]) == 2
+
+
+def test_write_cli_saves_the_animation(tmp_path, capsys):
+    from lfdtext.cli import main
+    out = tmp_path / "shi.html"
+    assert main(["write", "十", "--html", str(out)]) == 0
+    page = out.read_text()
+    assert out.stat().st_size > 100_000 and "<html" in page.lower()
+    text = capsys.readouterr().out
+    assert "十: 2 strokes" in text and str(out) in text
+    assert main(["write", "十a"]) == 2  # one character without data: clear error, no file
+    assert "no stroke data" in capsys.readouterr().err

@@ -29,6 +29,13 @@ SCALES = ("default", "full")
 
 _REGISTRY: dict[str, tuple[str, Callable[..., "Result"]]] = {}
 
+try:  # figures show the poem's characters: give matplotlib a CJK fallback font
+    from lfdtext.experiments._fonts import use_cjk_font
+
+    use_cjk_font()
+except ImportError:  # pragma: no cover - matplotlib is a dependency
+    pass
+
 
 @dataclass
 class Table:

@@ -22,7 +22,7 @@ from contextlib import contextmanager
 from typing import Any, Iterator, Sequence
 
 import numpy as np
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from lfdtext.datasets import load_sarcos
 from lfdtext.experiments import Result, Table, register

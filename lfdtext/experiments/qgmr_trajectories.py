@@ -201,6 +201,31 @@ class _Task:
     test: np.ndarray
     dt: float
     fk: Callable[[np.ndarray], np.ndarray] | None
+    full: Callable[[np.ndarray], np.ndarray] | None = None   # model state -> 7 joint angles
+
+
+def _active_joints(demos: list[np.ndarray], arm: Any) -> tuple[list[np.ndarray], Callable, Callable]:
+    """Drop joints that never move (the pen's roll about its own axis).
+
+    A joint with exactly zero variance carries no information, and start noise
+    put on it could never be corrected by any velocity field (its demonstrated
+    velocity is zero everywhere). Returns the reduced demonstrations, the map
+    back to full configurations and forward kinematics of reduced states.
+    """
+    allq = np.vstack(demos)
+    active = np.ptp(allq, axis=0) > 1e-9
+    fixed = allq[0].copy()
+
+    def full(Q: np.ndarray) -> np.ndarray:
+        Q = np.atleast_2d(Q)
+        out = np.repeat(fixed[None], Q.shape[0], axis=0)
+        out[:, active] = Q
+        return out
+
+    def fk(Q: np.ndarray) -> np.ndarray:
+        return arm.forward_kinematics(full(Q))[0]
+
+    return [d[:, active] for d in demos], full, fk
 
 
 def _multi_shot(demos: list[np.ndarray], dt: float, cutoff_hz: float) -> tuple[list, np.ndarray]:
@@ -210,14 +235,22 @@ def _multi_shot(demos: list[np.ndarray], dt: float, cutoff_hz: float) -> tuple[l
     return smooth[:3], smooth[3]
 
 
+# Multi-shot figure-8 demonstrations: three loops at 20 Hz drawn twice as fast
+# as the one-shot one, so that the three training demonstrations hold about the
+# 717 points of the paper's Table I (the paper gives counts, not durations).
+MULTI_SECONDS_PER_LOOP = 4.0
+
+
 def _tasks(scale: str) -> list[_Task]:
     out = []
     demos, dt, arm, pad = figure8_demonstrations(1, 10.0, random_state=1)
-    fk = (lambda Q: arm.forward_kinematics(Q)[0])
-    out.append(_Task("figure8", "one-shot", [demos[0]], demos[0], dt, fk))
-    demos, dt, arm, pad = figure8_demonstrations(4, 20.0, random_state=2)
+    demos, full, fk = _active_joints(demos, arm)
+    out.append(_Task("figure8", "one-shot", [demos[0]], demos[0], dt, fk, full))
+    demos, dt, arm, pad = figure8_demonstrations(4, 20.0, seconds_per_loop=MULTI_SECONDS_PER_LOOP,
+                                                 random_state=2)
+    demos, full, fk = _active_joints(demos, arm)
     train, test = _multi_shot(demos, dt, 2.0)
-    out.append(_Task("figure8", "multi-shot", train, test, dt, fk))
+    out.append(_Task("figure8", "multi-shot", train, test, dt, fk, full))
     letters, dtl = letter_demonstrations(4)
     out.append(_Task("letter", "one-shot", [letters[0]], letters[0], dtl, None))
     train, test = _multi_shot(letters, dtl, 5.0)
@@ -226,7 +259,22 @@ def _tasks(scale: str) -> list[_Task]:
 
 
 def _mse(path: np.ndarray, ref: np.ndarray) -> float:
+    """MSE sample by sample on the common time base (penalises timing drift)."""
     return float(np.mean((path - ref) ** 2))
+
+
+def _mse_aligned(path: np.ndarray, ref: np.ndarray) -> float:
+    """MSE after warping the reproduction onto the reference's time axis by DTW.
+
+    The paper compares reproductions with demonstrations "time-aligned" by DTW,
+    so that a reproduction that follows the path slightly faster or slower is
+    not charged for the delay. A path that stays put (the hold-start baseline)
+    gets exactly its time-indexed MSE; a path that diverged gets ``inf``.
+    """
+    if not np.all(np.isfinite(path)):
+        return float("inf")
+    warped = dtw_align(ref, [path])[0]
+    return float(np.mean((warped - ref) ** 2))
 
 
 def _evaluate(task: _Task, Q_list: list[int], n_seeds: int, noise: float, rng: np.random.Generator,
@@ -241,14 +289,16 @@ def _evaluate(task: _Task, Q_list: list[int], n_seeds: int, noise: float, rng: n
     starts = ref[0] + noise * unit
     sweep = {a: ref[0] + a * unit for a in NOISE_SWEEP}
     hold = float(np.mean([_mse(np.repeat(s[None], n_steps, 0), ref) for s in starts]))
-    res: dict[str, Any] = {"Q": list(Q_list), "hold": hold, "mse": {}, "diverged": {},
+    res: dict[str, Any] = {"Q": list(Q_list), "hold": hold, "mse": {}, "mse_time": {}, "diverged": {},
                            "collapsed": {}, "paths": {}, "models": {}, "sweep": {}}
     kinds = ("GMR", "QGMR", "QGMR-w")
     for kind in kinds:
         res["mse"][kind] = np.full((len(Q_list), n_seeds), np.nan)
+        res["mse_time"][kind] = np.full((len(Q_list), n_seeds), np.nan)
         res["diverged"][kind] = np.zeros((len(Q_list), n_seeds), bool)
         res["collapsed"][kind] = np.zeros((len(Q_list), n_seeds), bool)
         res["sweep"][kind] = np.zeros((len(NOISE_SWEEP), len(Q_list), n_seeds), bool)
+    res["monotone"] = np.zeros((len(Q_list), n_seeds), bool)
     bar = tqdm(total=len(Q_list) * n_seeds, disable=not progress,
                desc=f"{task.name} {task.setting}")
     for qi, Q in enumerate(Q_list):
@@ -258,10 +308,12 @@ def _evaluate(task: _Task, Q_list: list[int], n_seeds: int, noise: float, rng: n
                 gmr = GMR(Q, random_state=seed, max_iter=200).fit(X, V)
                 qgmr = QGMR(Q, gamma=GAMMA, random_state=seed, max_iter=200).fit(X, V)
             qgmr_w = QGMR.from_gmm(gmr.gmm_, gmr.in_idx_, gmr.out_idx_, gamma=GAMMA)
+            res["monotone"][qi, seed] = qgmr.gmm_.monotone_
             for kind, model in zip(kinds, (gmr, qgmr, qgmr_w)):
                 path, div = rollout(model.predict_one, starts[seed], n_steps, task.dt, low, high)
                 res["diverged"][kind][qi, seed] = div
-                res["mse"][kind][qi, seed] = np.inf if div else _mse(path, ref)
+                res["mse"][kind][qi, seed] = np.inf if div else _mse_aligned(path, ref)
+                res["mse_time"][kind][qi, seed] = np.inf if div else _mse(path, ref)
                 res["collapsed"][kind][qi, seed] = _collapsed(model, X, V)
                 res["paths"][(kind, Q, seed)] = path
                 for ai, a in enumerate(NOISE_SWEEP):
@@ -276,7 +328,7 @@ def _evaluate(task: _Task, Q_list: list[int], n_seeds: int, noise: float, rng: n
     for M in sorted({max(2, Q_list[len(Q_list) // 2] // 2)}):
         lg = LGPR(M).fit(X, V)
         path, div = rollout(lambda q: lg.predict(q[None])[0], starts[0], n_steps, task.dt, low, high)
-        lgpr_mse.append(np.inf if div else _mse(path, ref))
+        lgpr_mse.append(np.inf if div else _mse_aligned(path, ref))
         res["paths"][("LGPR", M, 0)] = path
     res["lgpr"] = float(np.min(lgpr_mse))
     res["X"], res["V"], res["ref"], res["starts"], res["train"] = X, V, ref, starts, task.train
@@ -351,12 +403,15 @@ def run(scale: str = "default", progress: bool = False) -> Result:
             for kind in ("GMR", "QGMR", "QGMR-w"):
                 mean, sd, med, ndiv = _stats(r["mse"][kind][qi])
                 row += [f"{mean:.3g}", f"{med:.3g}", ndiv, int(r["collapsed"][kind][qi].sum())]
+            row.append(f"{int(r['monotone'][qi].sum())}/{r['monotone'].shape[1]}")
             rows.append(row)
     result.tables["per_q"] = Table(
         ["task", "setting", "Q", "GMR mean", "GMR median", "GMR diverged", "GMR collapsed",
          "QGMR mean", "QGMR median", "QGMR diverged", "QGMR collapsed",
-         "QGMR-w mean", "QGMR-w median", "QGMR-w diverged", "QGMR-w collapsed"], rows,
-        caption="MSE per model size Q (mean over non-diverged seeds)")
+         "QGMR-w mean", "QGMR-w median", "QGMR-w diverged", "QGMR-w collapsed",
+         "QGMM training monotone in (23)"], rows,
+        caption="MSE per model size Q (mean over non-diverged seeds); last column: QGMM fits "
+                "whose approximate log-likelihood (23) never decreased during training")
 
     # Table IV twin: Student t-tests at the Q where QGMR is best.
     rows = []
@@ -388,7 +443,8 @@ def run(scale: str = "default", progress: bool = False) -> Result:
             seed = int(np.argsort(np.where(np.isfinite(m), m, np.inf))[len(m) // 2])
             path = r["paths"][(kind, r["Q"][qi], seed)]
             if np.all(np.isfinite(path)):
-                ee = fk(path)
+                # aligned with the demonstration's pen path by DTW, as in the paper
+                ee = dtw_align(ee_ref, [fk(path)])[0]
                 ee_err = float(np.mean(np.sum((100.0 * (ee - ee_ref)) ** 2, axis=1)))
             else:
                 ee_err = float("inf")

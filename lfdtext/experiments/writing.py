@@ -14,7 +14,7 @@ import warnings
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from lfdtext.datasets import POEM_GENERATED, POEM_TAUGHT, load_hanzi
 from lfdtext.experiments import Result, Table, register

@@ -46,8 +46,9 @@ class WritingPad:
     Attributes
     ----------
     rotation : ndarray of shape (3, 3)
-    normal : ndarray of shape (3,)
-        Unit normal pointing out of the writing surface (towards the pen).
+        The pad's orientation (set from ``tilt`` when not given).
+
+    The unit normal of the writing surface is the property :attr:`normal`.
     """
 
     centre: Any = field(default_factory=lambda: np.array([0.6, 0.0, 0.25]))

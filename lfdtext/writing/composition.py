@@ -90,12 +90,23 @@ def compose_from_parts(char: str, taught: dict[str, Sequence[np.ndarray]],
         Default :data:`COMPONENT_REUSE` ``[char]``.
     """
     ref = load_hanzi_medians(char)
-    parts = COMPONENT_REUSE[char] if parts is None else parts
+    if parts is None:
+        if char not in COMPONENT_REUSE:
+            raise ValueError(f"char: no component reuse is defined for {char!r} "
+                             f"(known: {sorted(COMPONENT_REUSE)}); pass parts")
+        parts = COMPONENT_REUSE[char]
+    if not isinstance(taught, dict):
+        raise TypeError(f"taught must be a dict of character -> strokes, got {type(taught).__name__}")
     strokes: list = [None] * len(ref)
     for src, s_idx, t_idx in parts:
         if src not in taught:
             raise ValueError(f"taught has no strokes of {src!r}")
-        S = [np.asarray(taught[src][i], float) for i in s_idx]
+        if len(s_idx) != len(t_idx):
+            raise ValueError(f"parts: {src!r} gives {len(s_idx)} strokes for {len(t_idx)} targets")
+        if max(s_idx) >= len(taught[src]) or max(t_idx) >= len(ref):
+            raise ValueError(f"parts: stroke index out of range for {src!r} or {char!r}")
+        S = [check_array(taught[src][i], f"taught[{src!r}][{i}]", ndim=2, n_columns=2, min_rows=2)
+             for i in s_idx]
         Tm = [ref[i] for i in t_idx]
         s_lo, s_hi = np.min(np.vstack(S), 0), np.max(np.vstack(S), 0)
         t_lo, t_hi = np.min(np.vstack(Tm), 0), np.max(np.vstack(Tm), 0)

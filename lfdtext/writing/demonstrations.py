@@ -180,8 +180,25 @@ def pen_path(
     if n_strokes == 0:
         raise ValueError("strokes_uv must hold at least one stroke")
     S = [check_array(s, f"strokes_uv[{i}]", ndim=2, n_columns=2) for i, s in enumerate(strokes_uv)]
-    speeds = np.broadcast_to(np.asarray(speed, float), (n_strokes,))
-    lifts = np.broadcast_to(np.asarray(lift, float), (n_strokes + 1,))
+    speeds = check_array(speed, "speed", ndim=(0, 1), min_rows=0)
+    lifts = check_array(lift, "lift", ndim=(0, 1), min_rows=0)
+    if speeds.ndim == 1 and speeds.shape[0] != n_strokes:
+        raise ValueError(f"speed must be a number or have {n_strokes} entries, got {speeds.shape[0]}")
+    if lifts.ndim == 1 and lifts.shape[0] != n_strokes + 1:
+        raise ValueError(f"lift must be a number or have {n_strokes + 1} entries "
+                         f"(one before each stroke and one after the last), got {lifts.shape[0]}")
+    if np.any(speeds <= 0):
+        raise ValueError("speed must be > 0")
+    if np.any(lifts < 0):
+        raise ValueError("lift must be >= 0")
+    speeds = np.broadcast_to(speeds, (n_strokes,))
+    lifts = np.broadcast_to(lifts, (n_strokes + 1,))
+    lift_time = check_float(lift_time, "lift_time", minimum=0.0, strict_minimum=True)
+    touchdown_time = check_float(touchdown_time, "touchdown_time", minimum=0.0,
+                                 strict_minimum=True)
+    travel_speed = check_float(travel_speed, "travel_speed", minimum=0.0, strict_minimum=True)
+    pause = check_float(pause, "pause", minimum=0.0)
+    rounding = check_float(rounding, "rounding", minimum=0.0)
     dt = 1.0 / rate
 
     def count(duration: float) -> int:

@@ -14,9 +14,13 @@ are separated by a pen lift only if ``xi = +1`` somewhere between them (so a
 noisy dip does not cut a stroke), and the ends of each run are trimmed where
 the pen still moves sharply or is above the run's contact level.
 
-Units: the paper's ``theta = 0.5`` is in the robot controller's millimetres
-per sample. Here heights are in metres, so the default threshold is
-``5e-4`` m per sample (0.5 mm; 5 cm/s at 100 Hz).
+Units: the paper gives ``theta = 0.5`` without a unit; the KUKA controller
+reports positions in millimetres, so we read it as 0.5 mm per sample. Here
+heights are in metres, so the default threshold is ``5e-4`` m per sample
+(0.5 mm; 5 cm/s at 100 Hz). (The paper's eq 5 writes the indicator on a
+second difference ``y''``, while its text describes the first difference of
+``z``; we follow the text.) Samples next to a sharp step count as moving, so
+an ideal step trace loses one sample at each end of a stroke.
 """
 from __future__ import annotations
 
@@ -28,7 +32,7 @@ from lfdtext.validation import check_array, check_float, check_int
 
 __all__ = ["DEFAULT_THRESHOLD", "difference_indicator", "segment_strokes"]
 
-#: Default threshold on |z_{i+1} - z_i| in metres per sample (the paper's 0.5 mm).
+#: Default threshold on ``|z[i+1] - z[i]|`` in metres per sample (the paper's 0.5 read as mm).
 DEFAULT_THRESHOLD = 5e-4
 
 
@@ -63,7 +67,7 @@ def segment_strokes(
         metres, sampled at a fixed rate.
     threshold : float, optional
         ``theta`` of eq 5 in metres per sample (default
-        :data:`DEFAULT_THRESHOLD` = 0.5 mm, the paper's 0.5 in mm).
+        :data:`DEFAULT_THRESHOLD` = 0.5 mm, the paper's 0.5 read as mm).
     contact_band : float, optional
         Samples count as touching the pad when they are within this height
         (m) of the contact level (the trace's 2nd percentile). Default: 5 %

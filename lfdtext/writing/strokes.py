@@ -221,7 +221,9 @@ class StrokeLibrary(BaseEstimator):
     Parameters
     ----------
     n_components : int, default 20
-        Gaussians of the time-driven GMR (the paper uses 20).
+        Gaussians of the time-driven GMR (the paper uses 20); at most
+        ``n_points // 3`` are used, so that each Gaussian covers a few samples
+        of the time axis.
     n_points : int, default 100
         Samples per normalised repeat and per generalised stroke.
     n_basis : int, default 40

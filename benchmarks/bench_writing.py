@@ -1,0 +1,87 @@
+"""Speed of the writing layer, against references timed in the same run.
+
+* DTW (``lfdtext.align.dtw_path``, anti-diagonal vectorised) against the
+  textbook double loop in Python on the same pair of strokes. Ratio = loop
+  time over ours (> 1: ours is faster).
+* Batched DMP rollouts (one call for ``B`` goals) against ``B`` single
+  rollouts in a loop. Ratio = loop time over batch time.
+* Pen-lift segmentation throughput (samples/s) on a synthetic teaching
+  session, and the time of ``lfdtext write`` for one character (library
+  learned from the seeded session, composition, IK, no animation).
+
+Usage: ``python benchmarks/bench_writing.py``.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from lfdtext.align import dtw_path
+from lfdtext.dmp import DMP
+from lfdtext.writing import segment_strokes, synthesize_session, write_text
+
+
+def _best(fn, repeat: int = 3) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _dtw_loop(a: np.ndarray, b: np.ndarray) -> float:
+    n, m = len(a), len(b)
+    D = np.full((n + 1, m + 1), np.inf)
+    D[0, 0] = 0.0
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            d = a[i - 1] - b[j - 1]
+            D[i, j] = (d[0] * d[0] + d[1] * d[1]) ** 0.5 + min(D[i - 1, j - 1], D[i - 1, j],
+                                                                D[i, j - 1])
+    return float(D[n, m])
+
+
+def main(n_dtw: int = 150, n_goals: int = 200) -> dict[str, float]:
+    rng = np.random.default_rng(0)
+    t = np.linspace(0.0, 1.0, n_dtw)
+    a = np.column_stack([t, 0.1 * np.sin(np.pi * t)])
+    b = np.column_stack([t**1.3, 0.1 * np.sin(np.pi * t**1.3)]) + 1e-3 * rng.standard_normal(
+        (n_dtw, 2))
+    ours = dtw_path(a, b)[1]
+    ref = _dtw_loop(a, b)
+    assert abs(ours - ref) < 1e-9 * max(1.0, ref), (ours, ref)
+    t_dtw = _best(lambda: dtw_path(a, b))
+    t_loop = _best(lambda: _dtw_loop(a, b), repeat=1)
+
+    T = np.linspace(0.0, 1.0, 201)
+    S = 10 * T**3 - 15 * T**4 + 6 * T**5
+    Y = np.column_stack([S, 0.3 * np.sin(np.pi * S)])
+    dmp = DMP(30, scaling="similarity").fit(T, Y)
+    goals = rng.uniform(-1.0, 1.0, (n_goals, 2))
+    t_batch = _best(lambda: dmp.rollout(goal=goals))
+    t_single = _best(lambda: [dmp.rollout(goal=g) for g in goals], repeat=1)
+
+    session = synthesize_session("一去二三里烟村四五家", robot=False, random_state=0)
+    z = session.height
+    t_seg = _best(lambda: segment_strokes(z))
+
+    t0 = time.perf_counter()
+    write_text("十")
+    t_write = time.perf_counter() - t0
+
+    res = {
+        f"DTW {n_dtw}x{n_dtw}: Python loop / ours (ratio)": t_loop / t_dtw,
+        f"DMP {n_goals} goals: single rollouts / batched (ratio)": t_single / t_batch,
+        "segmentation samples/s": len(z) / t_seg,
+        "lfdtext write (one character, no animation) s": t_write,
+    }
+    width = max(len(k) for k in res)
+    for k, val in res.items():
+        print(f"{k:{width}s} {val:12.3f}")
+    return res
+
+
+if __name__ == "__main__":
+    main()
