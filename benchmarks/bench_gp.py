@@ -6,9 +6,14 @@ and a half). Every reference is timed in the same run, on the same data:
 1. Multi-task inference with fixed hyperparameters, n = 1000 training points,
    m = 7 tasks, 200 test points: the Kronecker eigen-route of
    ``MultiTaskGP`` against a dense Cholesky of the 7000 x 7000 covariance
-   ``K^f (x) K^x + D (x) I``. Ratio dense / ours for the posterior mean and
-   for mean + standard deviation (target >= 50x), and the largest difference
-   between the two predictions.
+   ``K^f (x) K^x + D (x) I`` (build it, ``cho_factor``, ``cho_solve``, as a
+   user would). Ratio dense / ours for the posterior mean and for mean +
+   standard deviation (target >= 50x), and the largest difference between
+   the two predictions. Our side is dominated by the one ``n x n``
+   eigendecomposition of ``K^x`` (LAPACK ``syevd``); its tridiagonal
+   reduction is memory-bound, so on one core it runs several times below
+   the flop rate of the dense Cholesky, which caps the ratio near 25-30x
+   at this size. Both sides run with the same BLAS thread setting.
 2. Hyperparameter learning on SARCOS (n = 500 rows drawn from the training
    pool, standardised inputs): ``GPR`` (one GP per joint, SE-ARD, analytic
    gradients, no restarts) against scikit-learn's ``GaussianProcessRegressor``
@@ -82,12 +87,11 @@ def bench_kronecker(n: int = 1000, m: int = 7, n_test: int = 200) -> dict[str, f
 
     t_ours_mean = _best_of(ours_mean, 3)
     t_ours_std = _best_of(ours_std, 3)
-    t0 = time.perf_counter()
-    dense_mean, _ = _dense_predict(X, Y, Xt, ls, Kf, noise, return_std=False)
-    t_dense_mean = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    # the dense reference gets repeats too (best of two), so that a one-off
+    # stall of the shared machine does not inflate the ratio in our favour
+    t_dense_mean = _best_of(lambda: _dense_predict(X, Y, Xt, ls, Kf, noise, False), 2)
+    t_dense_std = _best_of(lambda: _dense_predict(X, Y, Xt, ls, Kf, noise, True), 2)
     dm, ds = _dense_predict(X, Y, Xt, ls, Kf, noise, return_std=True)
-    t_dense_std = time.perf_counter() - t0
     om, osd = ours_std()
     diff_mean = float(np.max(np.abs(om - dm)))
     diff_std = float(np.max(np.abs(osd - ds)))

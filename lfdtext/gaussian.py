@@ -26,14 +26,17 @@ def cholesky_factors(covariances: np.ndarray, name: str = "covariances") -> np.n
     Raises
     ------
     ValueError
-        If a matrix is not symmetric positive definite.
+        If a matrix is not symmetric positive definite or not finite.
     """
     try:
-        return np.linalg.cholesky(covariances)
+        chol = np.linalg.cholesky(covariances)
     except np.linalg.LinAlgError:
         raise ValueError(
             f"{name} must be symmetric positive definite; increase reg_covar or check the data"
         ) from None
+    if not np.all(np.isfinite(chol)):   # LAPACK passes NaN and infinity through silently
+        raise ValueError(f"{name} must be finite (the matrices hold NaN or infinity)")
+    return chol
 
 
 def log_gaussian_density(X: np.ndarray, mean: np.ndarray, chol: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ Two covariance summaries are offered by :meth:`GMR.predict` with
 
 ``"exact"``
     the covariance of the conditional mixture (law of total covariance),
-    ``sum_k h_k (S_k + m_k m_k^T) - m m^T``;
+    ``sum_k h_k (S_k + (m_k - m)(m_k - m)^T)`` with ``m = sum_k h_k m_k``;
 ``"phi2"``
     ``sum_k h_k^2 S_k``, the form of eq. (6) in Chatzis et al. (2012), which
     treats the prediction as the linear combination ``sum_k h_k y_k`` of
@@ -161,6 +161,9 @@ class GMR(BaseEstimator):
             Xa = Xa[:, None]
         if Ya.ndim == 1:
             Ya = Ya[:, None]
+        for name, arr in (("X", Xa), ("Y", Ya)):
+            if arr.shape[1] == 0:
+                raise ValueError(f"{name} must have at least one column, got shape {arr.shape}")
         check_consistent_rows(X=Xa, Y=Ya)
         gmm = GMM(**self._gmm_params()).fit(np.hstack([Xa, Ya]))
         d_in, d_out = Xa.shape[1], Ya.shape[1]
@@ -327,9 +330,12 @@ class GMR(BaseEstimator):
             return out_mean
         n, d = Xa.shape[0], self.n_outputs_
         if self._check_cov_type() == "exact":
+            # spread of the local means about the mixture mean, formed from the
+            # centred means (E[m m^T] - mean mean^T would cancel catastrophically
+            # when the outputs sit far from the origin)
+            M -= mean[None, :, :]
             cov = (H @ self._S_flat).reshape(n, d, d)
             cov += np.einsum("nk,kno,knp->nop", H, M, M)
-            cov -= mean[:, :, None] * mean[:, None, :]
         else:
             cov = ((H * H) @ self._S_flat).reshape(n, d, d)
         cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
@@ -419,7 +425,8 @@ class GMR(BaseEstimator):
             return mean
         d = self.n_outputs_
         if self._check_cov_type() == "exact":
-            cov = (h @ self._S_flat).reshape(d, d) + (M.T * h) @ M - np.outer(mean, mean)
+            C = M - mean                                 # centred local means
+            cov = (h @ self._S_flat).reshape(d, d) + (C.T * h) @ C
         else:
             cov = ((h * h) @ self._S_flat).reshape(d, d)
         return mean, 0.5 * (cov + cov.T)

@@ -290,6 +290,13 @@ class GMM(BaseEstimator):
         """
         X = check_array(X, "X", ndim=2)
         n = X.shape[0]
+        if X.shape[1] == 0:
+            raise ValueError(f"X must have at least one column, got shape {X.shape}")
+        with np.errstate(over="ignore", invalid="ignore"):
+            spread = np.sum((X - X.mean(axis=0)) ** 2)
+        if not np.isfinite(spread):
+            raise ValueError("X is too large in magnitude: its squared deviations overflow "
+                             "float64; rescale X")
         k = check_int(self.n_components, "n_components", minimum=1)
         if k > n:
             raise ValueError(

@@ -154,20 +154,36 @@ def _top_root(p: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
     Returns ``delta`` (N,) and ``t = 1 / (delta - Delta)`` (N, K).
     """
     Dt = p - p[:, -1:]
-    n = p.shape[0]
+    n, k = p.shape
     delta = np.full(n, gamma)
-    active = np.arange(n)
+    t = np.empty_like(Dt)
+    active = None
     for _ in range(_MAX_ITER):
-        t = 1.0 / (delta[active, None] - Dt[active])
-        G = gamma * t.sum(axis=1)
-        G2 = gamma * np.einsum("nk,nk->n", t, t)
-        step = G * (G - 1.0) / G2
-        new = delta[active] + step
-        delta[active] = new
-        done = (np.abs(step) <= 4.0 * _EPS * new) | (np.abs(G - 1.0) <= 8.0 * Dt.shape[1] * _EPS * G)
-        active = active[~done]
-        if active.size == 0:
-            break
+        if active is None:
+            # Dense phase: update every row in place (cheaper than gathering
+            # the unconverged rows while most of them are still moving).
+            np.subtract(delta[:, None], Dt, out=t)
+            np.reciprocal(t, out=t)
+            G = gamma * t.sum(axis=1)
+            G2 = gamma * np.einsum("nk,nk->n", t, t)
+            step = G * (G - 1.0) / G2
+            delta += step
+            done = (np.abs(step) <= 4.0 * _EPS * delta) | (np.abs(G - 1.0) <= 8.0 * k * _EPS * G)
+            if done.all():
+                break
+            if 2 * done.sum() > n:
+                active = np.flatnonzero(~done)
+        else:
+            ta = 1.0 / (delta[active, None] - Dt[active])
+            G = gamma * ta.sum(axis=1)
+            G2 = gamma * np.einsum("nk,nk->n", ta, ta)
+            step = G * (G - 1.0) / G2
+            new = delta[active] + step
+            delta[active] = new
+            done = (np.abs(step) <= 4.0 * _EPS * new) | (np.abs(G - 1.0) <= 8.0 * k * _EPS * G)
+            active = active[~done]
+            if active.size == 0:
+                break
     t = 1.0 / (delta[:, None] - Dt)
     return delta, t
 
@@ -211,6 +227,7 @@ def _interior_roots(p: np.ndarray, gamma: float, rows: np.ndarray, gap: np.ndarr
     sg, wd, el, eh, blo, bhi, dl = sgn, width, end_lo, end_hi, b_lo, b_hi, delta.copy()
     po = np.where(from_hi, hi_val, lo_val) - gamma         # origin pole
     mt = mu_top[rows]
+    frozen = np.zeros(r_count, bool)
     for _ in range(_MAX_ITER):
         ta = Dc - dl[:, None]
         np.reciprocal(ta, out=ta)
@@ -253,16 +270,24 @@ def _interior_roots(p: np.ndarray, gamma: float, rows: np.ndarray, gap: np.ndarr
             np.exp(np.minimum(po + x - mt, 0.0)), 1e-300)) * np.abs(x)
         done = at_root | (np.abs(x - dl) <= tol)
         done |= bhi - blo <= 4.0 * _EPS * np.maximum(np.abs(blo), np.abs(bhi))
+        # converged roots stay frozen until the arrays are compacted
+        x = np.where(frozen, dl, x)
+        done |= frozen
         dl = x
-        if np.any(done):
+        n_done = int(done.sum())
+        if n_done == done.size:
+            delta[idx] = x
+            break
+        if 4 * n_done >= done.size:   # compact once a quarter has converged
             delta[idx[done]] = x[done]
             keep = ~done
-            if not np.any(keep):
-                break
             idx, Dc, Lc = idx[keep], Dc[keep], Lc[keep]
             sg, wd, el, eh = sg[keep], wd[keep], el[keep], eh[keep]
             po, mt = po[keep], mt[keep]
             blo, bhi, dl = blo[keep], bhi[keep], dl[keep]
+            frozen = np.zeros(idx.size, bool)
+        else:
+            frozen = done
     else:
         delta[idx] = dl
     t = 1.0 / (D - delta[:, None])

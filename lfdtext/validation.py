@@ -55,7 +55,18 @@ def check_array(
     if value is None:
         raise TypeError(f"{name} must be an array of numbers, got None")
     try:
-        arr = np.array(value, dtype=np.float64, copy=True, order="C")
+        probe = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be an array of real numbers: {exc}") from None
+    kind = probe.dtype.kind
+    if kind == "O":   # mixed Python objects: look at what they are
+        kinds = {np.asarray(v).dtype.kind for v in probe.ravel()}
+        kind = "U" if kinds & {"U", "S"} else ("c" if "c" in kinds else kind)
+    if kind in "USc":
+        what = "complex numbers" if kind == "c" else "strings"
+        raise TypeError(f"{name} must be an array of real numbers, got {what}")
+    try:
+        arr = np.array(probe, dtype=np.float64, copy=True, order="C")
     except (TypeError, ValueError) as exc:
         raise TypeError(f"{name} must be an array of real numbers: {exc}") from None
     allowed = (ndim,) if isinstance(ndim, int) else tuple(ndim)

@@ -67,18 +67,39 @@ def test_em_curve_never_decreases(gmm_result):
         assert curve[-1] > curve[0], letter
 
 
-def test_em_curve_is_a_prefix_of_a_long_run():
-    X, _ = gmm_letters.letter_points("S", stride=8)
-    trace = gmm_letters.em_trace(X, 4, 12, random_state=3)
+def test_em_trace_matches_a_hand_written_em_loop():
+    """em_trace against plain EM (scipy densities, explicit M-step) continued
+    from the parameters after the first iteration."""
     import warnings
 
+    from scipy.stats import multivariate_normal
+
     from lfdtext import GMM
+
+    X, _ = gmm_letters.letter_points("S", stride=8)
+    n_iter, reg = 12, 1e-6
+    trace = gmm_letters.em_trace(X, 4, n_iter, random_state=3, reg_covar=reg)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        g = GMM(4, max_iter=12, tol=0.0, random_state=3).fit(X)
-    assert trace[-1] == pytest.approx(g.lower_bound_, abs=1e-12)
-    # and the recorded value is the mean log-likelihood of the final parameters
-    assert g.score(X) == pytest.approx(trace[-1], abs=1e-10)
+        g = GMM(4, max_iter=1, tol=0.0, random_state=3, reg_covar=reg).fit(X)
+    w, mu, cov = g.weights_, g.means_, g.covariances_
+
+    def densities(w, mu, cov):
+        return np.column_stack([w[k] * multivariate_normal(mu[k], cov[k]).pdf(X)
+                                for k in range(len(w))])
+
+    expected = [np.log(densities(w, mu, cov).sum(axis=1)).mean()]
+    for _ in range(n_iter - 1):
+        dens = densities(w, mu, cov)
+        gamma = dens / dens.sum(axis=1, keepdims=True)
+        nk = gamma.sum(axis=0)
+        w = nk / len(X)
+        mu = (gamma.T @ X) / nk[:, None]
+        cov = np.array([(gamma[:, k, None] * (X - mu[k])).T @ (X - mu[k]) / nk[k]
+                        + reg * np.eye(3) for k in range(len(w))])
+        expected.append(np.log(densities(w, mu, cov).sum(axis=1)).mean())
+    np.testing.assert_allclose(trace, expected, rtol=0, atol=1e-9)
+    assert trace[-1] > trace[0]
 
 
 def test_bic_aic_closed_form(gmm_result):
@@ -132,6 +153,12 @@ def test_initialisation_table(gmm_result):
     assert len(t.rows) == n_inits * len(d["init_loglik"])
     for row in t.rows:
         assert row[5] <= row[3] <= row[6]          # worst <= mean <= best
+        assert 0.0 <= row[8] <= 1.0
+    cap = gmm_letters.SETTINGS["default"]["init_max_iter"]
+    for letter, conv in d["init_converged"].items():
+        its = d["init_iters"][letter]
+        # a run that did not converge used up every iteration; one that did stopped by then
+        assert np.all(its[~conv] == cap) and np.all(its[conv] <= cap), letter
 
 
 def test_gaussian_ellipse_radius():

@@ -41,6 +41,34 @@ def test_figure8_demonstrations_follow_the_pad_path():
     assert demos[0].shape != demos[1].shape or not np.allclose(demos[0], demos[1])
 
 
+def test_aligned_mse_forgives_delay_but_not_shape_or_divergence():
+    t = np.linspace(0.0, 2 * np.pi, 200)
+    ref = np.column_stack([np.sin(t), np.sin(2 * t)])
+    late = np.column_stack([np.sin(t - 0.3), np.sin(2 * (t - 0.3))])
+    late[t < 0.3] = ref[0]                                    # waits, then follows the path
+    assert qt._mse(late, ref) > 0.02
+    assert qt._mse_aligned(late, ref) < 0.1 * qt._mse(late, ref)   # only the unfinished end counts
+    hold = np.repeat(ref[:1], 200, axis=0)                    # DTW cannot help a path that stays put
+    assert qt._mse_aligned(hold, ref) == pytest.approx(qt._mse(hold, ref), rel=1e-12)
+    small = 0.5 * ref                                         # wrong shape stays wrong
+    assert qt._mse_aligned(small, ref) > 0.1 * qt._mse(small, ref)
+    diverged = late.copy()
+    diverged[150:] = np.nan
+    assert qt._mse_aligned(diverged, ref) == np.inf
+
+
+def test_active_joints_drop_only_constant_joints():
+    class FakeArm:
+        def forward_kinematics(self, Q):
+            return Q[:, :3] + Q[:, 3:6], None
+    rng = np.random.default_rng(3)
+    demos = [np.column_stack([rng.normal(size=(20, 6)), np.full(20, 0.7)]) for _ in range(2)]
+    reduced, full, fk = qt._active_joints(demos, FakeArm())
+    assert all(d.shape == (20, 6) for d in reduced)
+    np.testing.assert_array_equal(full(reduced[1]), demos[1])
+    np.testing.assert_allclose(fk(reduced[0]), demos[0][:, :3] + demos[0][:, 3:6])
+
+
 @pytest.mark.filterwarnings("ignore::UserWarning")
 def test_collapse_detector():
     rng = np.random.default_rng(1)
@@ -69,7 +97,7 @@ def test_run_small(monkeypatch):
     monkeypatch.setitem(qt.SETTINGS, "default", {"Q": [3], "Q_multi": [3], "n_seeds": 2,
                                                   "noise": 0.01})
     result = qt.run("default")
-    assert set(result.tables) == {"table2", "per_q", "table4", "table3", "divergence"}
+    assert set(result.tables) == {"table2", "per_q", "table4", "table3", "noise"}
     t2 = result.tables["table2"]
     assert len(t2.rows) == 4 and t2.column("task") == ["figure8", "figure8", "letter", "letter"]
     for r in result.data["evals"].values():

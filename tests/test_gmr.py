@@ -331,6 +331,36 @@ def test_bad_inputs():
         GMR.from_gmm("not a gmm", [0], [1])
 
 
+def test_zero_column_inputs_are_rejected():
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="Y must have at least one column"):
+        GMR(2).fit(rng.normal(size=(50, 1)), np.zeros((50, 0)))
+    with pytest.raises(ValueError, match="X must have at least one column"):
+        GMR(2).fit(np.zeros((50, 0)), rng.normal(size=50))
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e4, 1e7])
+def test_exact_covariance_is_accurate_far_from_the_origin(offset):
+    """The exact covariance must not lose the small spread to cancellation when
+    the outputs sit far from zero (here the spread is 1e-4, the offset 1e7)."""
+    w = np.array([0.3, 0.7])
+    mu = np.array([[0.0, offset, -offset], [1.0, offset + 0.01, -offset + 0.02]])
+    base = np.diag([1.0, 1e-4, 4e-4])
+    base[1, 2] = base[2, 1] = 1e-4
+    cov = np.stack([base, 2.0 * base])
+    i, o = [0], [1, 2]
+    model = GMR.from_gmm(GMM.from_parameters(w, mu, cov), i, o)
+    X = np.array([[-0.3], [0.4], [0.9]])
+    _, C = model.predict(X, return_cov=True)
+    for n, x in enumerate(X):
+        _, _, exact, _, _ = explicit_conditional_moments(w, mu - [0.0, offset, -offset], cov,
+                                                         i, o, x)
+        # shifting the outputs does not change their covariance
+        np.testing.assert_allclose(C[n], exact, rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(model.predict_one(x, return_cov=True)[1], exact,
+                                   rtol=1e-6, atol=1e-12)
+
+
 def test_not_fitted():
     with pytest.raises(NotFittedError):
         GMR(2).predict(np.zeros((2, 1)))

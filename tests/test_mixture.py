@@ -253,6 +253,8 @@ def test_from_parameters_renormalises_and_copies():
         (np.zeros(10), {}, "X"),
         (np.zeros((0, 2)), {}, "X"),
         (np.zeros((3, 2, 1)), {}, "X"),
+        (np.zeros((5, 0)), {}, "X must have at least one column"),
+        (np.random.default_rng(0).normal(size=(50, 2)) * 1e160, {}, "X is too large"),
         (np.random.default_rng(0).normal(size=(5, 2)), {"n_components": 0}, "n_components"),
         (np.random.default_rng(0).normal(size=(5, 2)), {"n_components": 6}, "n_components"),
         (np.random.default_rng(0).normal(size=(5, 2)), {"init": "kmeans+"}, "init"),
@@ -317,3 +319,15 @@ def test_not_fitted():
 def test_bad_from_parameters(w, mu, cov, match):
     with pytest.raises(ValueError, match=match):
         GMM.from_parameters(w, mu, cov)
+
+
+def test_cholesky_factors_refuse_nonfinite_matrices():
+    from lfdtext.gaussian import cholesky_factors
+
+    bad = np.array([[[np.inf, 0.0], [0.0, 1.0]]])
+    with pytest.raises(ValueError, match="covs"):
+        cholesky_factors(bad, "covs")
+    with pytest.raises(ValueError, match="covs"):
+        cholesky_factors(np.array([[[np.nan, 0.0], [0.0, 1.0]]]), "covs")
+    L = cholesky_factors(np.array([[[4.0, 2.0], [2.0, 2.0]]]))
+    np.testing.assert_allclose(L[0], [[2.0, 0.0], [1.0, 1.0]])

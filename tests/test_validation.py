@@ -32,6 +32,10 @@ def test_check_array_returns_float_copy():
     [
         (None, {}, TypeError, "arr"),
         ([["a", "b"]], {}, TypeError, "arr"),
+        ([["1.5", "2"]], {}, TypeError, "arr must be an array of real numbers, got strings"),
+        (np.array([[1 + 2j, 3.0]]), {}, TypeError, "got complex"),
+        (np.array([1.0, "2"], dtype=object), {"ndim": 1}, TypeError, "got strings"),
+        ([[1.0, 2.0], [3.0]], {}, TypeError, "arr"),
         (np.zeros(3), {}, ValueError, "arr must be 2-D"),
         (np.zeros((2, 2)), {"ndim": (1, 3)}, ValueError, "1-D or 3-D"),
         (np.zeros((0, 2)), {}, ValueError, "at least 1 row"),

@@ -55,6 +55,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
         em_iters=30,                   # iterations shown in the EM curve
         n_seeds=10,                    # seeds per initialisation method
         inits=("kmeans++", "kmeans", "random"),
+        init_max_iter=100,             # EM iteration cap in the initialisation study
         stride_letter="G",             # letter for the sampling-density study
         strides=(8, 4, 2),
     ),
@@ -67,6 +68,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
         em_iters=100,
         n_seeds=50,
         inits=("kmeans++", "kmeans", "random"),
+        init_max_iter=100,
         stride_letter="G",
         strides=(8, 4, 2, 1),
     ),
@@ -165,7 +167,7 @@ def run(scale: str = "default", progress: bool = False) -> Result:
     Result
         Tables ``selection``, ``init`` and ``sampling``; figures ``em``,
         ``init``, ``selection`` and ``models``; ``data`` holds the raw arrays
-        (``em_curves``, ``init_loglik``, ``init_iters``, ``bic``, ``aic``,
+        (``em_curves``, ``init_loglik``, ``init_iters``, ``init_converged``, ``bic``, ``aic``,
         ``loglik``, ``k_bic``, ``k_aic``, ``models``, ``points``, ``demos``) keyed
         by letter.
     """
@@ -175,7 +177,7 @@ def run(scale: str = "default", progress: bool = False) -> Result:
     letters: Sequence[str] = cfg["letters"]
     k_range = np.asarray(cfg["k_range"])
     data: dict[str, Any] = {k: {} for k in (
-        "em_curves", "init_loglik", "init_iters", "bic", "aic", "loglik",
+        "em_curves", "init_loglik", "init_iters", "init_converged", "bic", "aic", "loglik",
         "k_bic", "k_aic", "k_elbow", "models", "points", "demos")}
     data["settings"] = dict(cfg)
     data["k_range"] = k_range
@@ -195,14 +197,18 @@ def run(scale: str = "default", progress: bool = False) -> Result:
         # 2. initialisations over seeds
         ll = np.empty((len(cfg["inits"]), cfg["n_seeds"]))
         its = np.empty_like(ll)
+        conv = np.zeros(ll.shape, dtype=bool)
         for i, init in enumerate(cfg["inits"]):
             for s in range(cfg["n_seeds"]):
-                g = _fit(X, cfg["k_em"], init=init, random_state=s)
-                ll[i, s], its[i, s] = g.lower_bound_, g.n_iter_
+                g = _fit(X, cfg["k_em"], init=init, random_state=s,
+                         max_iter=cfg["init_max_iter"])
+                ll[i, s], its[i, s], conv[i, s] = g.lower_bound_, g.n_iter_, g.converged_
                 bar.update(1)
             init_rows.append([letter, init, cfg["k_em"], float(ll[i].mean()), float(ll[i].std()),
-                              float(ll[i].min()), float(ll[i].max()), float(its[i].mean())])
+                              float(ll[i].min()), float(ll[i].max()), float(its[i].mean()),
+                              float(conv[i].mean())])
         data["init_loglik"][letter], data["init_iters"][letter] = ll, its
+        data["init_converged"][letter] = conv
 
         # 3. BIC / AIC against K
         bic, aic, loglik, models = [], [], [], []
@@ -240,10 +246,12 @@ def run(scale: str = "default", progress: bool = False) -> Result:
             caption=f"Number of components chosen by BIC and AIC over K = "
                     f"{k_range[0]}..{k_range[-1]} (every {cfg['stride']}th time step)"),
         "init": Table(
-            ["letter", "init", "K", "mean loglik", "std", "worst", "best", "mean iterations"],
+            ["letter", "init", "K", "mean loglik", "std", "worst", "best", "mean iterations",
+             "share converged"],
             init_rows,
             caption=f"Final mean log-likelihood per point over {cfg['n_seeds']} seeds, "
-                    "per initialisation"),
+                    f"per initialisation (EM stops when the mean log-likelihood changes by "
+                    f"less than 1e-6, or after {cfg['init_max_iter']} iterations)"),
         "sampling": Table(
             ["letter", "stride", "points N", "K (BIC)", "K (95% of BIC gain)"], samp_rows,
             caption="BIC's choice against the sampling density of the same demonstrations"),

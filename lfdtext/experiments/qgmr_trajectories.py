@@ -44,11 +44,11 @@ __all__ = ["run", "figure8_demonstrations", "letter_demonstrations", "rollout",
            "SETTINGS", "PUBLISHED_MSE", "PUBLISHED_P", "PUBLISHED_EE"]
 
 GAMMA = 2.0
-NOISE_SWEEP = (0.0, 0.005, 0.05, 0.2)   # amplitudes a of the start noise U(0, a), rad (or pad units)
+NOISE_SWEEP = (0.0, 0.005, 0.01, 0.05, 0.2)   # amplitudes a of the start noise U(0, a), rad (or pad units)
 SETTINGS = {
-    "default": {"Q": [5, 10], "Q_multi": [8], "n_seeds": 4, "noise": 0.05},
+    "default": {"Q": [10, 20], "Q_multi": [10, 20], "n_seeds": 4, "noise": 0.01},
     "full": {"Q": [2, 4, 6, 8, 10, 12, 14, 16, 18, 20], "Q_multi": [4, 8, 12, 16, 20],
-             "n_seeds": 20, "noise": 0.05},
+             "n_seeds": 20, "noise": 0.01},
 }
 # Table II of the paper, lazy figure 8 row: mean MSE (std) of the best Q, rad^2.
 PUBLISHED_MSE = {
@@ -289,6 +289,8 @@ def _evaluate(task: _Task, Q_list: list[int], n_seeds: int, noise: float, rng: n
     starts = ref[0] + noise * unit
     sweep = {a: ref[0] + a * unit for a in NOISE_SWEEP}
     hold = float(np.mean([_mse(np.repeat(s[None], n_steps, 0), ref) for s in starts]))
+    hold_sweep = [float(np.mean([_mse(np.repeat(s[None], n_steps, 0), ref) for s in sweep[a]]))
+                  for a in NOISE_SWEEP]
     res: dict[str, Any] = {"Q": list(Q_list), "hold": hold, "mse": {}, "mse_time": {}, "diverged": {},
                            "collapsed": {}, "paths": {}, "models": {}, "sweep": {}}
     kinds = ("GMR", "QGMR", "QGMR-w")
@@ -297,7 +299,7 @@ def _evaluate(task: _Task, Q_list: list[int], n_seeds: int, noise: float, rng: n
         res["mse_time"][kind] = np.full((len(Q_list), n_seeds), np.nan)
         res["diverged"][kind] = np.zeros((len(Q_list), n_seeds), bool)
         res["collapsed"][kind] = np.zeros((len(Q_list), n_seeds), bool)
-        res["sweep"][kind] = np.zeros((len(NOISE_SWEEP), len(Q_list), n_seeds), bool)
+        res["sweep"][kind] = np.full((len(NOISE_SWEEP), len(Q_list), n_seeds), np.nan)
     res["monotone"] = np.zeros((len(Q_list), n_seeds), bool)
     bar = tqdm(total=len(Q_list) * n_seeds, disable=not progress,
                desc=f"{task.name} {task.setting}")
@@ -317,8 +319,8 @@ def _evaluate(task: _Task, Q_list: list[int], n_seeds: int, noise: float, rng: n
                 res["collapsed"][kind][qi, seed] = _collapsed(model, X, V)
                 res["paths"][(kind, Q, seed)] = path
                 for ai, a in enumerate(NOISE_SWEEP):
-                    res["sweep"][kind][ai, qi, seed] = rollout(
-                        model.predict_one, sweep[a][seed], n_steps, task.dt, low, high)[1]
+                    p_a, div_a = rollout(model.predict_one, sweep[a][seed], n_steps, task.dt, low, high)
+                    res["sweep"][kind][ai, qi, seed] = np.inf if div_a else _mse_aligned(p_a, ref)
                 if seed == 0:
                     res["models"][(kind, Q)] = model
             bar.update()
@@ -332,6 +334,7 @@ def _evaluate(task: _Task, Q_list: list[int], n_seeds: int, noise: float, rng: n
         res["paths"][("LGPR", M, 0)] = path
     res["lgpr"] = float(np.min(lgpr_mse))
     res["X"], res["V"], res["ref"], res["starts"], res["train"] = X, V, ref, starts, task.train
+    res["hold_sweep"] = hold_sweep
     return res
 
 
@@ -343,8 +346,10 @@ def _stats(m: np.ndarray) -> tuple[float, float, float, int]:
 
 
 def _best_q(r: dict[str, Any], kind: str) -> int:
-    means = [(_stats(r["mse"][kind][i])[0], i) for i in range(len(r["Q"]))]
-    return min(means)[1]
+    """Index of the best model size: fewest diverged runs first, then lowest mean MSE
+    (so that a size where most runs diverged cannot win on its few survivors)."""
+    keys = [(_stats(r["mse"][kind][i])[3], _stats(r["mse"][kind][i])[0], i) for i in range(len(r["Q"]))]
+    return min(keys)[2]
 
 
 def _phi_departure(model: GMR, X: np.ndarray, gammas=(0.5, 1.0, 2.0, 4.0)) -> dict[str, Any]:
@@ -391,9 +396,10 @@ def run(scale: str = "default", progress: bool = False) -> Result:
          "QGMR mean (sd)", "QGMR median", "QGMR div/collapsed",
          "QGMR-w mean (sd)", "QGMR-w median", "QGMR-w div/collapsed", "LGPR",
          "published GMR / LGPR / QGMR (NAO L8)"], rows,
-        caption="Twin of Table II: best mean reproduction MSE over the seeds (diverged runs "
-                "excluded from mean/sd, counted as infinite in the median); QGMR = trained by "
-                "(24)-(27) with gamma=2; QGMR-w = EM-trained GMM with quantum weights (33)")
+        caption="Twin of Table II: reproduction MSE after DTW alignment at each model's best Q "
+                "(fewest diverged runs, then lowest mean); diverged runs are excluded from mean/sd "
+                "and counted as infinite in the median; QGMR = trained by (24)-(27) with gamma=2; "
+                "QGMR-w = EM-trained GMM with quantum weights (33)")
 
     # Per-Q detail table.
     rows = []
@@ -422,7 +428,10 @@ def run(scale: str = "default", progress: bool = False) -> Result:
         ok_w = np.isfinite(a) & np.isfinite(c)
         p = float(stats.ttest_ind(a[ok], b[ok]).pvalue) if ok.sum() > 2 else float("nan")
         pw = float(stats.ttest_ind(a[ok_w], c[ok_w]).pvalue) if ok_w.sum() > 2 else float("nan")
+        ncol = int(r["collapsed"]["QGMR"][qi].sum())
         better = "QGMR" if np.median(b) < np.median(a) else "GMR"
+        if better == "QGMR" and ncol:
+            better += f" (but {ncol} collapsed fit(s))"
         pub = f"{PUBLISHED_P[setting]:.1e}" if name == "figure8" else "—"
         rows.append([name, setting, r["Q"][qi], f"{p:.2g}", better, f"{pw:.2g}", pub])
     result.tables["table4"] = Table(
@@ -459,14 +468,19 @@ def run(scale: str = "default", progress: bool = False) -> Result:
 
     rows = []
     for (name, setting), r in evals.items():
+        best = {kind: _best_q(r, kind) for kind in ("GMR", "QGMR", "QGMR-w")}
         for ai, a in enumerate(NOISE_SWEEP):
-            row = [name, setting, a]
+            row = [name, setting, a, f"{r['hold_sweep'][ai]:.3g}"]
             for kind in ("GMR", "QGMR", "QGMR-w"):
-                row.append(f"{r['sweep'][kind][ai].mean():.2f}")
+                m = r["sweep"][kind][ai, best[kind]]
+                row.append(f"{np.median(m):.3g} ({int(np.sum(~np.isfinite(m)))})")
             rows.append(row)
-    result.tables["divergence"] = Table(
-        ["task", "setting", "start noise a", "GMR diverged", "QGMR diverged", "QGMR-w diverged"], rows,
-        caption="Fraction of diverged reproductions (all Q and seeds) against the start noise U(0, a)")
+    result.tables["noise"] = Table(
+        ["task", "setting", "start noise a", "hold start", "GMR median (diverged)",
+         "QGMR median (diverged)", "QGMR-w median (diverged)"], rows,
+        caption="Reproduction MSE (DTW-aligned, median over seeds; diverged runs counted as "
+                "infinite) against the amplitude a of the start noise U(0, a), each model at "
+                "its best Q of the Table II twin")
 
     result.data["evals"] = evals
     result.data["phi"] = {k: _phi_departure(r["models"][("GMR", r["Q"][_best_q(r, "GMR")])], r["X"])
