@@ -19,38 +19,7 @@ import time
 import warnings
 
 import numpy as np
-
-
-def _best_of_pair(fn_a, fn_b, repeat: int) -> tuple[float, float]:
-    """Best wall time of two functions, timed alternately (shared-machine noise
-    then affects both alike)."""
-    best_a = best_b = np.inf
-    for _ in range(repeat):
-        for fn, slot in ((fn_a, 0), (fn_b, 1)):
-            t0 = time.perf_counter()
-            fn()
-            dt = time.perf_counter() - t0
-            if slot == 0:
-                best_a = min(best_a, dt)
-            else:
-                best_b = min(best_b, dt)
-    return best_a, best_b
-
-
-def _median_pair(fn_a, fn_b, calls: int, ratio: int) -> tuple[float, float]:
-    """Median time per call of ``fn_a`` (``ratio`` calls per round) and ``fn_b``
-    (one call per round), interleaved over ``calls`` rounds."""
-    ta = np.empty(calls * ratio)
-    tb = np.empty(calls)
-    for j in range(calls):
-        for r in range(ratio):
-            t0 = time.perf_counter()
-            fn_a()
-            ta[j * ratio + r] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        fn_b()
-        tb[j] = time.perf_counter() - t0
-    return float(np.median(ta)), float(np.median(tb))
+from timing import best_of_pair, median_pair
 
 
 def _data(n: int, d: int, k: int, seed: int = 0) -> np.ndarray:
@@ -85,7 +54,7 @@ def main() -> dict[str, float]:
         warnings.simplefilter("ignore", ConvergenceWarning)
         warnings.simplefilter("ignore", SkConvergenceWarning)
         ours_fit(), sk_fit()  # warm-up
-        t_ours, t_sk = _best_of_pair(ours_fit, sk_fit, 3)
+        t_ours, t_sk = best_of_pair(ours_fit, sk_fit, 3)
         gmm = GMM(10, max_iter=100, tol=0.0, random_state=0).fit(X)
     rows.append(("GMM fit 5000x6, K=10, 100 it", "sklearn", t_ours, t_sk, t_ours / t_sk,
                  "<= 1"))
@@ -97,7 +66,7 @@ def main() -> dict[str, float]:
                       covariances=gmm.covariances_, random_state=0)
     Xq = _data(10_000, 6, 10, seed=1)[:, in_idx]
     diff = np.abs(model.predict(Xq) - ref.predict(np.array(in_idx), Xq)).max()
-    t_ours, t_ref = _best_of_pair(lambda: model.predict(Xq),
+    t_ours, t_ref = best_of_pair(lambda: model.predict(Xq),
                                   lambda: ref.predict(np.array(in_idx), Xq), 9)
     rows.append(("GMR predict, 10^4 points", "gmr", t_ours, t_ref, t_ours / t_ref, "<= 1"))
 
@@ -107,9 +76,9 @@ def main() -> dict[str, float]:
     idx = np.array(in_idx)
     for _ in range(200):
         model.predict_one(x)
-    t_one, t_ref1 = _median_pair(lambda: model.predict_one(x), lambda: ref.predict(idx, x2),
+    t_one, t_ref1 = median_pair(lambda: model.predict_one(x), lambda: ref.predict(idx, x2),
                                  1500, 3)
-    t_one_batch, t_ref1b = _median_pair(lambda: model.predict(x2), lambda: ref.predict(idx, x2),
+    t_one_batch, t_ref1b = median_pair(lambda: model.predict(x2), lambda: ref.predict(idx, x2),
                                         1000, 2)
     rows.append(("GMR one point: predict_one", "gmr", t_one, t_ref1, t_one / t_ref1,
                  "<= 1/40"))

@@ -30,16 +30,8 @@ import time
 import warnings
 
 import numpy as np
+from timing import best_of
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
-
-
-def _best_of(fn, repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def _dense_predict(X, Y, Xt, ls, Kf, noise, return_std):
@@ -85,12 +77,12 @@ def bench_kronecker(n: int = 1000, m: int = 7, n_test: int = 200) -> dict[str, f
     def ours_std():
         return model.fit(X, Y).predict(Xt, return_std=True)
 
-    t_ours_mean = _best_of(ours_mean, 3)
-    t_ours_std = _best_of(ours_std, 3)
+    t_ours_mean = best_of(ours_mean, 3)
+    t_ours_std = best_of(ours_std, 3)
     # the dense reference gets repeats too (best of two), so that a one-off
     # stall of the shared machine does not inflate the ratio in our favour
-    t_dense_mean = _best_of(lambda: _dense_predict(X, Y, Xt, ls, Kf, noise, False), 2)
-    t_dense_std = _best_of(lambda: _dense_predict(X, Y, Xt, ls, Kf, noise, True), 2)
+    t_dense_mean = best_of(lambda: _dense_predict(X, Y, Xt, ls, Kf, noise, False), 2)
+    t_dense_std = best_of(lambda: _dense_predict(X, Y, Xt, ls, Kf, noise, True), 2)
     dm, ds = _dense_predict(X, Y, Xt, ls, Kf, noise, return_std=True)
     om, osd = ours_std()
     diff_mean = float(np.max(np.abs(om - dm)))

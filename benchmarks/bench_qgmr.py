@@ -10,6 +10,11 @@ with ``QGMR.from_gmm``, so only the weights differ: quantum responsibilities
 2. one point, median over many calls of ``predict_one``;
 3. the responsibilities alone: secular path / batched ``eigh`` path.
 
+The machine may be shared and noisy: each ratio is measured in several
+rounds (each the best of a few alternating runs, or a median over many
+one-point calls) and the median over the rounds is reported, with the
+range in brackets.
+
 Two data sets, because the cost of the exact quantum weights depends on how
 many components lie within ~37 nats of the best one at a query point:
 
@@ -53,6 +58,17 @@ def _median_pair(fn_a, fn_b, calls: int) -> tuple[float, float]:
     return float(np.median(ta)), float(np.median(tb))
 
 
+_ROUNDS = 5
+
+
+def _summary(runs: list[tuple[float, float]]) -> tuple[float, float, float, float, float]:
+    """Median times, median / min / max of the per-round ratios."""
+    a = np.array(runs)
+    ratios = a[:, 1] / a[:, 0]
+    return (float(np.median(a[:, 0])), float(np.median(a[:, 1])), float(np.median(ratios)),
+            float(ratios.min()), float(ratios.max()))
+
+
 def _trajectory_gmm(rng: np.random.Generator):
     from lfdtext import GMM
 
@@ -94,16 +110,20 @@ def main() -> dict[str, float]:
         log_h = g._log_h(Q)
         near = float(np.mean((log_h - log_h.max(axis=1, keepdims=True) > -37.0).sum(axis=1)))
 
-        tg, tq = _best_of_pair(lambda: g.predict(Q), lambda: q.predict(Q), repeat=7)
-        out[f"{name}: predict 1e4, QGMR/GMR"] = tq / tg
+        runs = [_best_of_pair(lambda: g.predict(Q), lambda: q.predict(Q), repeat=3)
+                for _ in range(_ROUNDS)]
+        tg, tq, r, lo, hi = _summary(runs)
+        out[f"{name}: predict 1e4, QGMR/GMR"] = r
         print(f"{name + ': predict 10^4 points':38s} {tg * 1e3:9.2f}ms {tq * 1e3:9.2f}ms "
-              f"{tq / tg:7.2f}")
+              f"{r:7.2f}  [{lo:.2f}, {hi:.2f}]")
 
         x0 = Q[0]
-        tg1, tq1 = _median_pair(lambda: g.predict_one(x0), lambda: q.predict_one(x0), 400)
-        out[f"{name}: predict_one, QGMR/GMR"] = tq1 / tg1
+        runs = [_median_pair(lambda: g.predict_one(x0), lambda: q.predict_one(x0), 200)
+                for _ in range(_ROUNDS)]
+        tg1, tq1, r1, lo1, hi1 = _summary(runs)
+        out[f"{name}: predict_one, QGMR/GMR"] = r1
         print(f"{name + ': predict_one':38s} {tg1 * 1e6:9.1f}us {tq1 * 1e6:9.1f}us "
-              f"{tq1 / tg1:7.2f}")
+              f"{r1:7.2f}  [{lo1:.2f}, {hi1:.2f}]")
 
         ts, te = _best_of_pair(lambda: responsibilities(log_h, 2.0, method="secular"),
                                lambda: responsibilities(log_h, 2.0, method="eigh"), repeat=3)
@@ -112,8 +132,10 @@ def main() -> dict[str, float]:
               f"{ts / te:7.2f}   (columns: eigh, secular)")
         print(f"{'':38s} mean number of components within 37 nats: {near:.1f}")
     target = out["trajectory: predict 1e4, QGMR/GMR"]
-    print(f"\ntarget: QGMR/GMR batch ratio <= 2.0 -> measured {target:.2f} on trajectory data "
-          f"({'met' if target <= 2.0 else 'NOT met'})")
+    one = out["trajectory: predict_one, QGMR/GMR"]
+    print(f"\ntarget: QGMR/GMR batch ratio <= 2.0 -> measured {target:.2f} (median) on "
+          f"trajectory data ({'met' if target <= 2.0 else 'NOT met'}); predict_one {one:.2f} "
+          f"({'met' if one <= 2.0 else 'NOT met'})")
     return out
 
 

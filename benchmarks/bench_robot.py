@@ -18,7 +18,8 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
+import numpy as np
+from timing import best_of  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from lfdtext.robot import (  # noqa: E402
@@ -29,15 +30,6 @@ from lfdtext.robot import (  # noqa: E402
     inverse_kinematics,
     lazy_figure8,
 )
-
-
-def _best(fn, repeat: int = 3) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def _bare_rnea_loop(model, data, q, v, a) -> np.ndarray:
@@ -56,19 +48,19 @@ def main(n_samples: int = 50_000, n_ik: int = 1000, repeat: int = 5) -> dict[str
     # interleaved repeats, best of each: the machine may be shared
     t_bare = t_gen = t_id = np.inf
     for _ in range(repeat):
-        t_bare = min(t_bare, _best(lambda: _bare_rnea_loop(arm.model, data, q, v, a), 1))
-        t_gen = min(t_gen, _best(lambda: inverse_dynamics_dataset(arm, n_samples,
+        t_bare = min(t_bare, best_of(lambda: _bare_rnea_loop(arm.model, data, q, v, a), 1))
+        t_gen = min(t_gen, best_of(lambda: inverse_dynamics_dataset(arm, n_samples,
                                                                   random_state=1), 1))
-        t_id = min(t_id, _best(lambda: arm.inverse_dynamics(q, v, a), 1))
+        t_id = min(t_id, best_of(lambda: arm.inverse_dynamics(q, v, a), 1))
     sim = MujocoArm(arm, coulomb=False)
     n_mj = min(n_samples, 10_000)
-    t_mj = _best(lambda: sim.inverse(q[:n_mj], v[:n_mj], a[:n_mj]))
+    t_mj = best_of(lambda: sim.inverse(q[:n_mj], v[:n_mj], a[:n_mj]))
     t_bare_mj = t_bare * n_mj / n_samples
 
     pad = default_pad()
     path = pad.to_world(lazy_figure8(n_ik, width=0.2, height=0.1))
-    t_ik_pos = _best(lambda: inverse_kinematics(arm, path), repeat=2)
-    t_ik_axis = _best(lambda: inverse_kinematics(arm, path, axes=pad.pen_axis), repeat=2)
+    t_ik_pos = best_of(lambda: inverse_kinematics(arm, path), repeat=2)
+    t_ik_axis = best_of(lambda: inverse_kinematics(arm, path, axes=pad.pen_axis), repeat=2)
     qs = inverse_kinematics(arm, path)
     fid = arm.frame_id(arm.tool_frame)
 
@@ -77,7 +69,7 @@ def main(n_samples: int = 50_000, n_ik: int = 1000, repeat: int = 5) -> dict[str
             pin.forwardKinematics(arm.model, data, qi)
             pin.updateFramePlacement(arm.model, data, fid)
 
-    t_fk = _best(fk_loop)
+    t_fk = best_of(fk_loop)
 
     res = {
         "dataset samples/s": n_samples / t_gen,

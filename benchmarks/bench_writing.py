@@ -16,19 +16,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from timing import best_of
 
 from lfdtext.align import dtw_path
 from lfdtext.dmp import DMP
 from lfdtext.writing import segment_strokes, synthesize_session, write_text
-
-
-def _best(fn, repeat: int = 3) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def _dtw_loop(a: np.ndarray, b: np.ndarray) -> float:
@@ -52,20 +44,20 @@ def main(n_dtw: int = 150, n_goals: int = 200) -> dict[str, float]:
     ours = dtw_path(a, b)[1]
     ref = _dtw_loop(a, b)
     assert abs(ours - ref) < 1e-9 * max(1.0, ref), (ours, ref)
-    t_dtw = _best(lambda: dtw_path(a, b))
-    t_loop = _best(lambda: _dtw_loop(a, b), repeat=1)
+    t_dtw = best_of(lambda: dtw_path(a, b))
+    t_loop = best_of(lambda: _dtw_loop(a, b), repeat=1)
 
     T = np.linspace(0.0, 1.0, 201)
     S = 10 * T**3 - 15 * T**4 + 6 * T**5
     Y = np.column_stack([S, 0.3 * np.sin(np.pi * S)])
     dmp = DMP(30, scaling="similarity").fit(T, Y)
     goals = rng.uniform(-1.0, 1.0, (n_goals, 2))
-    t_batch = _best(lambda: dmp.rollout(goal=goals))
-    t_single = _best(lambda: [dmp.rollout(goal=g) for g in goals], repeat=1)
+    t_batch = best_of(lambda: dmp.rollout(goal=goals))
+    t_single = best_of(lambda: [dmp.rollout(goal=g) for g in goals], repeat=1)
 
     session = synthesize_session("一去二三里烟村四五家", robot=False, random_state=0)
     z = session.height
-    t_seg = _best(lambda: segment_strokes(z))
+    t_seg = best_of(lambda: segment_strokes(z))
 
     t0 = time.perf_counter()
     write_text("十")

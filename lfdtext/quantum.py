@@ -41,8 +41,13 @@ a bracketed rational-interpolation iteration, in ``O(K)`` work per root and
 step. Eigenvalues that lie more than ~37 nats below the largest one carry a
 weight below ``1e-16`` and are skipped, so the cost per point is ``O(K m)``
 with ``m`` the number of components within that distance (at most ``O(K^2)``).
-A batched :func:`numpy.linalg.eigh` path (``method="eigh"``) is the reference
-and is also used for ``gamma < 0``.
+All rows and roots are iterated at once, in blocks of rows, and every root
+is verified at the end by an exact evaluation of the secular function (one
+Newton correction that must be negligible); the rare rows that fail are
+recomputed by a slower, step-by-step safeguarded solver. A batched
+:func:`numpy.linalg.eigh` path (``method="eigh"``) is the reference and is
+also used for ``gamma < 0`` and for at most 8 rows; :meth:`QGMR.predict_one`
+asks LAPACK (``dsyevr``) for the few eigenpairs that carry weight.
 
 Models
 ------
@@ -62,6 +67,8 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.linalg.lapack import dsyevr as _dsyevr
+from scipy.sparse import csr_matrix as _csr_matrix
 
 from lfdtext.base import check_is_fitted
 from lfdtext.gmr import GMR
@@ -331,6 +338,327 @@ def _secular_responsibilities(s: np.ndarray, gamma: float) -> tuple[np.ndarray, 
     return resp, mu_top + np.log(trace)
 
 
+# ---------------------------------------------------------------- fast secular path
+# The batched solver below does the same mathematics as the one above with far
+# fewer passes over the (roots, K) arrays: every root is iterated on all rows
+# at once, converged roots are dropped in batches, iteration stops once the
+# step is below ``_FAST_STEP`` (quadratic convergence: the error is then about
+# the square of that), and a last exact evaluation in the caller's column
+# order applies one Newton correction and checks that it was negligible
+# (``_FAST_ACCEPT``). Rows that fail the check are recomputed by the safeguarded
+# solver above, so the fast path never returns a less accurate answer.
+_FAST_MAX_ITER = 12
+_FAST_STEP = 1e-4
+_FAST_ACCEPT = 1e-8
+_FAST_BLOCK = 2500
+
+
+def _relaxed(log_w: np.ndarray, y: np.ndarray, rtol: float) -> np.ndarray:
+    """Relative accuracy needed by a root ``y`` (distance to its pole) of weight ``exp(log_w)``.
+
+    Its contribution ``w v_k^2`` changes by about ``w (1 + 2 / y) dy`` for an
+    error ``dy``; ``1e-17`` of that is below double precision of the result.
+    Capped at 1% (which also keeps the weight estimate within 1%).
+    """
+    return np.clip(1e-17 * np.exp(np.minimum(-log_w, 700.0)) / (y + 2.0), rtol, 0.01)
+
+
+def _sorted_poles(s: np.ndarray) -> np.ndarray:
+    """Rows sorted ascending, exact ties pushed apart (see :func:`_separate_ties`)."""
+    p = np.sort(s, axis=1)
+    gaps = p[:, 1:] - p[:, :-1]
+    # cheap conservative test first; the exact one only if it fires
+    if gaps.min() < _MIN_GAP * max(1.0, -float(p[:, 0].min())):
+        p = _separate_ties(p)
+    return p
+
+
+def _fast_top_root(pT: np.ndarray, gamma: float) -> np.ndarray:
+    """Largest root ``delta`` of ``gamma sum_k 1 / (delta - p_k) = 1``.
+
+    ``pT`` (K, N) holds the sorted poles of every row in a column (ascending,
+    top pole 0). Starts from the root of the two-pole truncation (a lower
+    bound) and iterates the rational model that keeps the top pole exact and
+    fits all the others by one pole at the second largest (value and slope
+    matched), inside a bracket ``[lo, hi]``, ``hi = gamma K``.
+    """
+    k, n = pT.shape
+    d2 = pT[-2].copy()
+    bq = d2 + 2.0 * gamma                 # delta^2 - bq delta + gamma d2 = 0, d2 < 0
+    sq = np.sqrt(bq * bq - 4.0 * gamma * d2)
+    delta = np.where(bq >= 0.0, 0.5 * (bq + sq), -2.0 * gamma * d2 / (sq - bq))
+    lo, hi = delta.copy(), np.full(n, gamma * k)
+    ones = np.ones(k)
+    out, idx, P = delta, None, pT
+    for _ in range(_FAST_MAX_ITER):
+        t = delta - P                     # (K, m): one root per column
+        np.reciprocal(t, out=t)
+        g = gamma * (ones @ t)
+        S2 = np.einsum("km,km->m", t, t)
+        inv = 1.0 / delta
+        right = g > 1.0
+        np.copyto(lo, delta, where=right)
+        np.copyto(hi, delta, where=~right)
+        w2 = delta - d2
+        dpsi = gamma * (S2 - inv * inv)
+        A = 1.0 - g + gamma * inv + dpsi * w2
+        B = A * d2 + gamma + dpsi * w2 * w2
+        C = gamma * d2
+        sq = np.sqrt(B * B - 4.0 * A * C)
+        new = np.where(B >= 0.0, (B + sq) / (2.0 * A), 2.0 * C / (B - sq))
+        bad = ~((new >= lo) & (new <= hi))
+        if bad.any():
+            new[bad] = 0.5 * (lo[bad] + hi[bad])
+        at_root = np.abs(g - 1.0) <= (8.0 * k * _EPS) * g
+        new[at_root] = delta[at_root]
+        done = np.abs(new - delta) <= _FAST_STEP * new
+        delta = new
+        n_done = int(done.sum())
+        if n_done == delta.size:
+            break
+        if 3 * n_done >= delta.size:      # drop the converged rows
+            keep = np.flatnonzero(~done)
+            if idx is None:
+                out, idx = delta.copy(), keep
+            else:
+                out[idx] = delta
+                idx = idx[keep]
+            P = np.take(P, keep, axis=1)
+            d2, lo, hi, delta = d2[keep], lo[keep], hi[keep], delta[keep]
+    if idx is None:
+        return delta
+    out[idx] = delta
+    return out
+
+
+def _fast_interior_roots(pT: np.ndarray, gamma: float, rows: np.ndarray, gap: np.ndarray,
+                         log_w_hi: np.ndarray, near: tuple[np.ndarray, ...]
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots in the gaps ``(p[r, gap], p[r, gap + 1])`` as ``origin + tau``.
+
+    ``pT`` (K, N) holds the sorted poles of every row in a column. The
+    secular function at the middle of the gap, estimated from the top ``m``
+    poles of the row (exact) and a first-order expansion of the others about
+    the top root (``near = (pT[-m:], z0, phi0, phi1)``), tells which end is
+    the nearer pole (the origin) and gives the first step. Then ``y = |tau|``
+    is iterated with exact sums, in the frame where the secular function
+    ``F(y)`` increases from ``-inf`` at the origin, with the model
+    ``-gamma / y + a + b y`` (origin pole exact, the rest linear), inside a
+    bracket with bisection as fallback. ``log_w_hi`` bounds the log weight
+    of the eigenvalue: roots of tiny weight need less relative accuracy, and
+    roots proven to weigh less than ``e^-37`` are dropped (flag returned).
+    Every kept root is checked exactly afterwards by the caller. Returns
+    ``tau``, the origin poles and the dropped flags.
+    """
+    r_count, k = rows.size, pT.shape[0]
+    ones = np.ones(k)
+    lo_v = pT[gap, rows]
+    hi_v = pT[gap + 1, rows]
+    half = 0.5 * (hi_v - lo_v)
+    mid = lo_v + half
+    pnT, z0, phi0, phi1 = near
+    t = np.take(pnT, rows, axis=1)
+    t -= mid
+    np.reciprocal(t, out=t)
+    S1 = np.ones(pnT.shape[0]) @ t + phi0[rows] + phi1[rows] * (mid - z0[rows])
+    S2 = np.einsum("cr,cr->r", t, t) + phi1[rows]
+    from_hi = S1 < -1.0 / gamma           # f(middle) < 0: root in the upper half
+    sg = np.where(from_hi, -1.0, 1.0)
+    org = np.where(from_hi, hi_v, lo_v)
+    y = half
+    # The whole gap is the bracket: the estimated side may be wrong for roots
+    # near the middle (the caller rejects roots left closer to the far end).
+    blo, bhi = np.zeros(r_count), 2.0 * half
+    lw0 = log_w_hi + (org - hi_v)         # log weight of org + sg * y, less sg * y
+    lwmax = log_w_hi.copy()               # proven upper bound of the log weight
+    out, negl = np.empty(r_count), np.zeros(r_count, bool)
+    idx, D, gone = None, None, None
+    for it in range(_FAST_MAX_ITER):
+        if it:
+            t = D - sg * y                # (K, m): one root per column
+            np.reciprocal(t, out=t)
+            S1 = ones @ t
+            S2 = np.einsum("kr,kr->r", t, t)
+        S1 *= sg
+        F = sg + gamma * S1
+        if it:                            # the estimates of step 0 set no bracket
+            below = F < 0.0
+            np.copyto(blo, y, where=below)
+            np.copyto(bhi, y, where=~below)
+            # the root is proven below y (sg > 0, F >= 0) or above it (sg < 0, F < 0)
+            np.minimum(lwmax, lw0 + sg * y, out=lwmax, where=(sg > 0.0) != below)
+            gone = lwmax < -_NEGLIGIBLE   # weight < e^-37: contributes nothing
+        inv = 1.0 / y
+        a = gamma * (S2 - inv * inv)
+        b = (F + gamma * inv) - a * y
+        sq = np.sqrt(b * b + 4.0 * gamma * a)
+        new = np.where(b >= 0.0, 2.0 * gamma / (b + sq), (sq - b) / (2.0 * a))
+        bad = ~((new >= blo) & (new <= bhi))
+        if bad.any():
+            new[bad] = 0.5 * (blo[bad] + bhi[bad])
+        if it:
+            # |F| at rounding level (a lower estimate of the sum of |terms|)
+            at_root = np.abs(F) <= (8.0 * k * _EPS) * (1.0 + gamma * (inv + np.abs(S1 + inv)))
+            new[at_root] = y[at_root]
+        done = np.abs(new - y) <= _relaxed(lw0 + sg * new, new, _FAST_STEP) * new
+        if gone is None:                  # no root is accepted on estimates alone
+            done[:] = False
+        else:
+            done |= gone
+        y = new
+        n_done = int(done.sum())
+        if n_done == y.size:
+            break
+        if D is None or 2 * n_done >= y.size:   # drop the converged roots
+            keep = np.flatnonzero(~done)
+            if idx is None:
+                out[:] = y
+                if gone is not None:
+                    negl[:] = gone
+                idx = keep
+                D = np.take(pT, rows[idx], axis=1)
+                D -= org[idx]
+            else:
+                out[idx] = y
+                negl[idx] = gone
+                idx = idx[keep]
+                D = np.take(D, keep, axis=1)
+            y, blo, bhi, sg, lw0 = y[keep], blo[keep], bhi[keep], sg[keep], lw0[keep]
+            lwmax = lwmax[keep]
+            if gone is not None:
+                gone = gone[keep]
+    if idx is None:
+        out[:] = y
+        if gone is not None:
+            negl[:] = gone
+    else:
+        out[idx] = y
+        if gone is not None:
+            negl[idx] = gone
+    return np.where(from_hi, -out, out), org, negl
+
+
+def _fast_secular_responsibilities(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`_secular_responsibilities` (rows with maximum 0, gamma > 0, K >= 2)."""
+    n = s.shape[0]
+    # Overflow or 0/0 in a degenerate row only makes its final check fail.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if n <= _FAST_BLOCK:
+            return _fast_secular_core(s, gamma)
+        # blocks of rows keep the working arrays in cache
+        resp, log_tr = np.empty_like(s), np.empty(n)
+        for i in range(0, n, _FAST_BLOCK):
+            resp[i:i + _FAST_BLOCK], log_tr[i:i + _FAST_BLOCK] = _fast_secular_core(
+                s[i:i + _FAST_BLOCK], gamma)
+        return resp, log_tr
+
+
+def _fast_secular_core(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    n, k = s.shape
+    ones = np.ones(k)
+    p = _sorted_poles(s)
+    pT = np.ascontiguousarray(p.T)        # one row's poles per column
+    delta = _fast_top_root(pT, gamma)
+
+    # Top eigenvector in the caller's column order, after one Newton step.
+    t = delta[:, None] - s
+    np.reciprocal(t, out=t)
+    g = gamma * (t @ ones)
+    S2 = np.einsum("nk,nk->n", t, t)
+    corr = (g - 1.0) / (gamma * S2)
+    ok = (np.abs(corr) <= _FAST_ACCEPT * delta) | (np.abs(g - 1.0) <= 16.0 * k * _EPS * g)
+    z0 = delta.copy()
+    delta += corr
+    c = t * corr[:, None]                 # 1 / (delta + corr - s) = t / (1 + t corr)
+    c += 1.0
+    t /= c
+    t *= t
+    acc = t
+    acc /= (t @ ones)[:, None]
+
+    # Interior eigenvalues in the gaps whose upper pole is not negligible.
+    n_act = np.minimum((p >= (delta - _NEGLIGIBLE)[:, None]).sum(axis=1), k - 1)
+    rows = np.repeat(np.arange(n), n_act)
+    indptr = np.zeros(n + 1, np.intp)
+    np.cumsum(n_act, out=indptr[1:])
+    r_count = rows.size
+    gap = (k - 2) - (np.arange(r_count) - indptr[rows])
+    hi_v = p[rows, gap + 1]
+    # The m largest poles of every row, and the sum over the others of
+    # 1 / (p_k - z) near z0 (value and slope), for the interior starts.
+    m = min(int(n_act.max(initial=0)) + 1, k)
+    pnT = pT[k - m:]
+    tn = pnT - z0
+    np.reciprocal(tn, out=tn)
+    phi0 = -g / gamma - np.ones(m) @ tn
+    phi1 = S2 - np.einsum("cn,cn->n", tn, tn)
+    tau, org, negl = _fast_interior_roots(pT, gamma, rows, gap, hi_v - delta[rows],
+                                          (pnT, z0, phi0, phi1))
+    if negl.any():                         # proven weight < e^-37: left out
+        kept = ~negl
+        rows, tau, org, gap, hi_v = rows[kept], tau[kept], org[kept], gap[kept], hi_v[kept]
+        r_count = rows.size
+        np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+
+    # Their eigenvectors in the caller's column order, after one Newton step.
+    t = np.take(s, rows, axis=0)
+    t -= org[:, None]
+    t -= tau[:, None]
+    np.reciprocal(t, out=t)
+    S1 = t @ ones
+    f = 1.0 + gamma * S1
+    corr = -f / (gamma * np.einsum("rk,rk->r", t, t))
+    tol = _relaxed(org + tau - delta[rows], np.abs(tau), _FAST_ACCEPT) * np.abs(tau)
+    floor = (16.0 * k * _EPS) * (1.0 + gamma * (1.0 / np.abs(tau) + np.abs(S1 + 1.0 / tau)))
+    ok_i = (np.abs(corr) <= tol) | (np.abs(f) <= floor)
+    # tau is measured from the nearer end (up to 3/4 of the gap: full relative accuracy)
+    ok_i &= np.abs(tau) <= 0.75 * (hi_v - p[rows, gap])
+    tau += corr
+    w = np.exp(org + tau - delta[rows])
+    c = t * (-corr)[:, None]              # 1 / (D - tau - corr) = t / (1 - t corr)
+    c += 1.0
+    t /= c
+    t *= t
+    acc += _csr_matrix((w / (t @ ones), np.arange(r_count), indptr), shape=(n, r_count)) @ t
+    trace = 1.0 + np.bincount(rows, weights=w, minlength=n)
+    acc /= trace[:, None]
+    log_tr = (delta - gamma) + np.log(trace)
+
+    bad = ~ok
+    bad[rows[~ok_i]] = True
+    if bad.any():                          # rare: the safeguarded solver
+        acc[bad], log_tr[bad] = _secular_responsibilities(s[bad], gamma)
+    return acc, log_tr
+
+
+# ---------------------------------------------------------------- one point
+def _one_point_weights(lp: np.ndarray, gamma: float) -> np.ndarray | None:
+    """Quantum weights of one row from the eigenpairs that carry weight.
+
+    For one point the array overheads of the secular path dominate; LAPACK's
+    ``dsyevr`` computes only the eigenpairs of the row-shifted ``A`` above
+    ``-38`` (the top eigenvalue is ``>= 0``, so all of weight ``> e^-37``),
+    as accurately as the full ``eigh`` reference. Returns ``None`` (the caller
+    then uses the ``eigh`` path) for ``gamma <= 0`` or if LAPACK reports a
+    failure.
+    """
+    k = lp.shape[0]
+    if not gamma > 0.0:
+        return None
+    A = np.full((k, k), gamma)
+    A.flat[:: k + 1] = lp - lp.max()
+    lam, V, m, _, info = _dsyevr(A, compute_v=1, range="V", vl=-_NEGLIGIBLE - 1.0,
+                                 vu=gamma * k + 1.0, overwrite_a=1)
+    if info != 0 or m < 1:
+        return None
+    w = np.exp(lam[:m] - lam[m - 1])
+    V = V[:, :m]
+    V *= V
+    h = V @ w
+    h /= w.sum()
+    return h
+
+
 def _dispatch(d: np.ndarray, gamma: float, method: str) -> tuple[np.ndarray, np.ndarray]:
     top = d.max(axis=1, keepdims=True)
     s = d - top
@@ -342,8 +670,10 @@ def _dispatch(d: np.ndarray, gamma: float, method: str) -> tuple[np.ndarray, np.
         method = "eigh" if d.shape[0] <= _SMALL_BATCH else "secular"
     if method == "eigh" or gamma < 0.0:
         resp, lt = _eigh_responsibilities(s, gamma)
+    elif d.shape[1] == 1:
+        resp, lt = np.ones_like(s), np.zeros(d.shape[0])
     else:
-        resp, lt = _secular_responsibilities(s, gamma)
+        resp, lt = _fast_secular_responsibilities(s, gamma)
     return resp, top[:, 0] + lt
 
 
@@ -635,13 +965,56 @@ class QGMR(GMR):
         model.gamma = g
         return model
 
+    def _weights(self, X: np.ndarray) -> np.ndarray:
+        """Quantum weights (33) of the rows of a checked ``X``; shape (N, K).
+
+        The log-weighted input densities are formed from the arrays that
+        :class:`lfdtext.GMR` precomputes (as in its ``_log_h``, but without
+        normalising them: ``exp(A + cI)`` only rescales, so any per-row shift
+        gives the same weights).
+        """
+        gamma = check_float(self.gamma, "gamma")
+        y = np.matmul(X, self._P)                       # (K, N, D_in)
+        y -= self._Pmu[:, None, :]
+        lp = self.log_normalisers_ - 0.5 * np.einsum("knd,knd->nk", y, y)
+        top = lp.max(axis=1, keepdims=True)
+        lost = ~np.isfinite(top[:, 0])
+        if np.any(lost):  # overflow for astronomically far inputs: equal weights
+            lp[lost] = 0.0
+            top[lost] = 0.0
+        lp -= top
+        if gamma > _TINY_GAMMA and lp.shape[0] > _SMALL_BATCH and lp.shape[1] > 1:
+            return _fast_secular_responsibilities(lp, gamma)[0]   # rows already shifted
+        return _dispatch(lp, gamma, "auto")[0]
+
     def _log_h(self, X: np.ndarray) -> np.ndarray:
-        """Log of the quantum weights (33); the classical ones shifted per row
-        are a valid input since ``exp(A + cI)`` only rescales."""
-        log_h = super()._log_h(X)
-        phi = responsibilities(log_h, check_float(self.gamma, "gamma"))
+        """Log of the quantum weights (33)."""
         with np.errstate(divide="ignore"):
-            return np.log(phi)
+            return np.log(self._weights(X))
+
+    def predict(self, X: Any, return_cov: bool = False
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Conditional mean (and covariance) with the quantum weights (33).
+
+        As :meth:`lfdtext.GMR.predict` (same arguments and shapes), with
+        ``phi_k(x)`` in place of the classical responsibilities.
+        """
+        Xa = self._check_X(X)
+        H = self._weights(Xa)                           # (N, K)
+        M = self._local_means(Xa)                       # (K, N, D_out)
+        mean = np.einsum("nk,kno->no", H, M)
+        out_mean = mean[:, 0] if self.output_1d_ else mean
+        if not return_cov:
+            return out_mean
+        n, d = Xa.shape[0], self.n_outputs_
+        if self._check_cov_type() == "exact":
+            M -= mean[None, :, :]
+            cov = (H @ self._S_flat).reshape(n, d, d)
+            cov += np.einsum("nk,kno,knp->nop", H, M, M)
+        else:
+            cov = ((H * H) @ self._S_flat).reshape(n, d, d)
+        cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
+        return out_mean, cov
 
     def predict_one(self, x: Any, return_cov: bool = False
                     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
@@ -663,7 +1036,10 @@ class QGMR(GMR):
             if not np.all(np.isfinite(xv)):
                 raise ValueError("x contains NaN or infinity")
             lp[:] = 0.0
-        h = _dispatch(lp[None, :], check_float(self.gamma, "gamma"), "eigh")[0][0]
+        gamma = check_float(self.gamma, "gamma")
+        h = _one_point_weights(lp, gamma)
+        if h is None:
+            h = _dispatch(lp[None, :], gamma, "eigh")[0][0]
         M = v[self._nz:].reshape(self._k, self.n_outputs_)
         mean = h @ M
         if not return_cov:

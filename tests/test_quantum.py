@@ -380,3 +380,97 @@ def test_qgmr_bad_inputs():
     keep = X.copy()
     q.predict(X)
     np.testing.assert_array_equal(X, keep)
+
+
+# ---------------------------------------------------------------- fast paths
+def _hard_rows(rng, n, k):
+    """Rows mixing wide spreads, clusters of close poles and exact ties."""
+    d = rng.normal(scale=rng.choice([1e-3, 0.5, 5.0, 60.0, 1e3], size=(n, 1)), size=(n, k))
+    if k > 1:
+        d[::5, 1] = d[::5, 0]                               # exact ties
+        c = d[1::5, : k // 2]                               # clusters of close poles
+        d[1::5, : k // 2] = d[1::5, :1] + 1e-9 * rng.normal(size=c.shape)
+        d[2::5] = np.sort(d[2::5], axis=1) * np.linspace(1, 40, k)   # widening gaps
+    return d + rng.normal(scale=1e3, size=(n, 1))            # arbitrary row shifts
+
+
+@pytest.mark.parametrize("gamma", [1e-6, 0.3, 2.0, 7.0])
+@pytest.mark.parametrize("k", [2, 7, 20])
+def test_batched_secular_path_matches_eigh_on_hard_rows(gamma, k):
+    rng = np.random.default_rng(11 + k)
+    d = _hard_rows(rng, 400, k)
+    got = responsibilities(d, gamma, method="secular")
+    np.testing.assert_allclose(got, responsibilities(d, gamma, method="eigh"), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got.sum(axis=1), 1.0, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(log_trace_exp(d, gamma, method="secular"),
+                               log_trace_exp(d, gamma, method="eigh"), rtol=1e-12)
+
+
+def test_batched_secular_path_in_blocks_equals_row_by_row():
+    import lfdtext.quantum as quantum
+
+    rng = np.random.default_rng(12)
+    d = rng.normal(scale=30.0, size=(quantum._FAST_BLOCK + 317, 6))
+    whole = responsibilities(d, 2.0, method="secular")
+    for i in (0, quantum._FAST_BLOCK - 1, quantum._FAST_BLOCK, d.shape[0] - 1):
+        np.testing.assert_allclose(whole[i], _expm_oracle(d[i], 2.0)[0], rtol=0, atol=1e-12)
+
+
+def test_batched_secular_path_falls_back_to_the_safe_solver(monkeypatch):
+    # With no iteration allowed and a zero acceptance tolerance every root
+    # fails the final check: the rows must come from the safeguarded solver.
+    import lfdtext.quantum as quantum
+
+    rng = np.random.default_rng(13)
+    d = _hard_rows(rng, 60, 6)
+    expect = responsibilities(d, 2.0, method="eigh")
+    calls = []
+    safe = quantum._secular_responsibilities
+
+    def counting(s, gamma):
+        calls.append(s.shape[0])
+        return safe(s, gamma)
+
+    monkeypatch.setattr(quantum, "_secular_responsibilities", counting)
+    monkeypatch.setattr(quantum, "_FAST_MAX_ITER", 1)
+    monkeypatch.setattr(quantum, "_FAST_ACCEPT", 0.0)
+    got = responsibilities(d, 2.0, method="secular")
+    assert sum(calls) > 0
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)
+
+
+def test_one_point_weights_match_eigh():
+    from lfdtext.quantum import _eigh_responsibilities, _one_point_weights
+
+    rng = np.random.default_rng(14)
+    for k in (1, 2, 5, 20):
+        for row in _hard_rows(rng, 30, k):
+            for gamma in (1e-6, 2.0, 7.0):
+                expect = _eigh_responsibilities((row - row.max())[None], gamma)[0][0]
+                np.testing.assert_allclose(_one_point_weights(row, gamma), expect,
+                                           rtol=0, atol=1e-12)
+    assert _one_point_weights(np.zeros(3), -1.0) is None       # eigh handles gamma < 0
+
+
+@pytest.mark.parametrize("cov_type", ["phi2", "exact"])
+def test_qgmr_batch_and_one_point_predictions_agree(cov_type):
+    gmm = _toy_gmm(k=6, seed=3)
+    q = QGMR.from_gmm(gmm, [0, 1], [2, 3], gamma=2.0, cov_type=cov_type)
+    X = np.random.default_rng(15).normal(scale=3.0, size=(40, 2))
+    mean, cov = q.predict(X, return_cov=True)
+    phi = q.responsibilities(X)
+    # the mixture moments with the quantum weights, from the local models
+    A, b = q.local_models_
+    M = np.einsum("koi,ni->kno", A, X) + b[:, None, :]
+    np.testing.assert_allclose(mean, np.einsum("nk,kno->no", phi, M), rtol=0, atol=1e-12)
+    S = q.conditional_covariances_
+    if cov_type == "exact":
+        C = M - mean[None]
+        expect = np.einsum("nk,kop->nop", phi, S) + np.einsum("nk,kno,knp->nop", phi, C, C)
+    else:
+        expect = np.einsum("nk,kop->nop", phi ** 2, S)
+    np.testing.assert_allclose(cov, expect, rtol=0, atol=1e-12)
+    for i in range(0, 40, 7):
+        m1, c1 = q.predict_one(X[i], return_cov=True)
+        np.testing.assert_allclose(m1, mean[i], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(c1, cov[i], rtol=0, atol=1e-12)
