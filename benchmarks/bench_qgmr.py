@@ -28,34 +28,10 @@ many components lie within ~37 nats of the best one at a query point:
 """
 from __future__ import annotations
 
-import time
 import warnings
 
 import numpy as np
-
-
-def _best_of_pair(fn_a, fn_b, repeat: int) -> tuple[float, float]:
-    best_a = best_b = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn_a()
-        best_a = min(best_a, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        fn_b()
-        best_b = min(best_b, time.perf_counter() - t0)
-    return best_a, best_b
-
-
-def _median_pair(fn_a, fn_b, calls: int) -> tuple[float, float]:
-    ta, tb = np.empty(calls), np.empty(calls)
-    for j in range(calls):
-        t0 = time.perf_counter()
-        fn_a()
-        ta[j] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        fn_b()
-        tb[j] = time.perf_counter() - t0
-    return float(np.median(ta)), float(np.median(tb))
+from timing import best_of_pair, median_pair
 
 
 _ROUNDS = 5
@@ -110,7 +86,7 @@ def main() -> dict[str, float]:
         log_h = g._log_h(Q)
         near = float(np.mean((log_h - log_h.max(axis=1, keepdims=True) > -37.0).sum(axis=1)))
 
-        runs = [_best_of_pair(lambda: g.predict(Q), lambda: q.predict(Q), repeat=3)
+        runs = [best_of_pair(lambda: g.predict(Q), lambda: q.predict(Q), repeat=3)
                 for _ in range(_ROUNDS)]
         tg, tq, r, lo, hi = _summary(runs)
         out[f"{name}: predict 1e4, QGMR/GMR"] = r
@@ -118,15 +94,15 @@ def main() -> dict[str, float]:
               f"{r:7.2f}  [{lo:.2f}, {hi:.2f}]")
 
         x0 = Q[0]
-        runs = [_median_pair(lambda: g.predict_one(x0), lambda: q.predict_one(x0), 200)
+        runs = [median_pair(lambda: g.predict_one(x0), lambda: q.predict_one(x0), 200)
                 for _ in range(_ROUNDS)]
         tg1, tq1, r1, lo1, hi1 = _summary(runs)
         out[f"{name}: predict_one, QGMR/GMR"] = r1
         print(f"{name + ': predict_one':38s} {tg1 * 1e6:9.1f}us {tq1 * 1e6:9.1f}us "
               f"{r1:7.2f}  [{lo1:.2f}, {hi1:.2f}]")
 
-        ts, te = _best_of_pair(lambda: responsibilities(log_h, 2.0, method="secular"),
-                               lambda: responsibilities(log_h, 2.0, method="eigh"), repeat=3)
+        ts, te = best_of_pair(lambda: responsibilities(log_h, 2.0, method="secular"),
+                              lambda: responsibilities(log_h, 2.0, method="eigh"), repeat=3)
         out[f"{name}: responsibilities secular/eigh"] = ts / te
         print(f"{name + ': weights, secular vs eigh':38s} {te * 1e3:9.2f}ms {ts * 1e3:9.2f}ms "
               f"{ts / te:7.2f}   (columns: eigh, secular)")

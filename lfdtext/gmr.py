@@ -98,9 +98,12 @@ class GMR(BaseEstimator):
     :meth:`predict_one` is the lean path for control loops (a few
     microseconds); :meth:`predict` is vectorised over points (a loop runs
     over components only). Subclasses that only change the prediction
-    weights (as :class:`lfdtext.quantum.QGMR` does) override ``_log_h``
-    (normalised log weights, (N, K)) and reuse the precomputed arrays set by
-    ``_setup``.
+    weights (as :class:`lfdtext.quantum.QGMR` does) reuse the precomputed
+    arrays set by ``_setup`` through the hooks ``_log_densities`` (shifted
+    log-weighted input densities, (N, K)), ``_predict_from_weights`` (the
+    mixture moments for given weights), ``_one_point_parts`` and
+    ``_one_point_moments`` (the same for :meth:`predict_one`), and override
+    ``_log_h`` (normalised log weights, (N, K)).
 
     Examples
     --------
@@ -154,6 +157,13 @@ class GMR(BaseEstimator):
             ``self``, fitted.
         """
         self._check_cov_type()
+        Xa, Ya, output_1d = self._check_training_data(X, Y)
+        self._fit_joint(GMM, Xa, Ya, output_1d)
+        return self
+
+    @staticmethod
+    def _check_training_data(X: Any, Y: Any) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Validated 2-D copies of ``X`` and ``Y`` and whether ``Y`` was 1-D."""
         Xa = check_array(X, "X", ndim=(1, 2))
         Ya = check_array(Y, "Y", ndim=(1, 2))
         output_1d = Ya.ndim == 1
@@ -165,11 +175,15 @@ class GMR(BaseEstimator):
             if arr.shape[1] == 0:
                 raise ValueError(f"{name} must have at least one column, got shape {arr.shape}")
         check_consistent_rows(X=Xa, Y=Ya)
-        gmm = GMM(**self._gmm_params()).fit(np.hstack([Xa, Ya]))
+        return Xa, Ya, bool(output_1d)
+
+    def _fit_joint(self, mixture: type[GMM], Xa: np.ndarray, Ya: np.ndarray,
+                   output_1d: bool) -> None:
+        """Fit a ``mixture`` (GMM or a subclass) on ``[Xa, Ya]`` and set up from it."""
+        gmm = mixture(**self._gmm_params()).fit(np.hstack([Xa, Ya]))
         d_in, d_out = Xa.shape[1], Ya.shape[1]
         self._setup(gmm, np.arange(d_in), np.arange(d_in, d_in + d_out))
         self.output_1d_ = bool(output_1d)
-        return self
 
     @classmethod
     def from_gmm(cls, gmm: GMM, in_idx: Any, out_idx: Any, *,
@@ -278,8 +292,13 @@ class GMR(BaseEstimator):
             )
         return Xa
 
-    def _log_h(self, X: np.ndarray) -> np.ndarray:
-        """Normalised log responsibilities ``log h_k(x_n)``; shape (N, K)."""
+    def _log_densities(self, X: np.ndarray) -> np.ndarray:
+        """Log-weighted input densities ``log pi_k + log N(x_n | mu_i,k, Sigma_ii,k)``,
+        shifted so that every row's maximum is 0; shape (N, K).
+
+        Rows whose densities all underflow (astronomically far inputs) become
+        all zeros, i.e. equal weights.
+        """
         y = np.matmul(X, self._P)                       # (K, N, D_in)
         y -= self._Pmu[:, None, :]
         lp = self.log_normalisers_ - 0.5 * np.einsum("knd,knd->nk", y, y)
@@ -289,6 +308,11 @@ class GMR(BaseEstimator):
             lp[lost] = 0.0
             top[lost] = 0.0
         lp -= top
+        return lp
+
+    def _log_h(self, X: np.ndarray) -> np.ndarray:
+        """Normalised log responsibilities ``log h_k(x_n)``; shape (N, K)."""
+        lp = self._log_densities(X)
         return lp - np.log(np.exp(lp).sum(axis=1, keepdims=True))
 
     def responsibilities(self, X: Any) -> np.ndarray:
@@ -322,7 +346,12 @@ class GMR(BaseEstimator):
         cov : ndarray of shape (N, D_out, D_out), only with ``return_cov``
         """
         Xa = self._check_X(X)
-        H = np.exp(self._log_h(Xa))                     # (N, K)
+        return self._predict_from_weights(Xa, np.exp(self._log_h(Xa)), return_cov)
+
+    def _predict_from_weights(self, Xa: np.ndarray, H: np.ndarray, return_cov: bool
+                              ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Mixture mean (and covariance) of the rows of a checked ``Xa`` for
+        given weights ``H`` of shape (N, K) (rows summing to one)."""
         M = self._local_means(Xa)                       # (K, N, D_out)
         mean = np.einsum("nk,kno->no", H, M)
         out_mean = mean[:, 0] if self.output_1d_ else mean
@@ -394,6 +423,14 @@ class GMR(BaseEstimator):
             Always 1-D, also when ``Y`` was 1-D at fit time.
         cov : ndarray of shape (D_out, D_out), only with ``return_cov``
         """
+        lp, M = self._one_point_parts(x)
+        h = np.exp(lp)
+        h /= h.sum()
+        return self._one_point_moments(h, M, return_cov)
+
+    def _one_point_parts(self, x: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Log-weighted input densities of one point, shifted to maximum 0
+        (all zeros if they underflow), shape (K,), and the local means, (K, D_out)."""
         try:
             W1 = self._W1
         except AttributeError:
@@ -417,9 +454,13 @@ class GMR(BaseEstimator):
                 raise ValueError("x contains NaN or infinity")
             lp[:] = 0.0
             top = 0.0
-        h = np.exp(lp - top)
-        h /= h.sum()
-        M = v[self._nz:].reshape(self._k, self.n_outputs_)
+        lp -= top
+        return lp, v[self._nz:].reshape(self._k, self.n_outputs_)
+
+    def _one_point_moments(self, h: np.ndarray, M: np.ndarray, return_cov: bool
+                           ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Mixture mean (and covariance) of one point from its weights ``h`` (K,)
+        and local means ``M`` (K, D_out)."""
         mean = h @ M
         if not return_cov:
             return mean

@@ -63,17 +63,15 @@ Models
 """
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from scipy.linalg.lapack import dsyevr as _dsyevr
 from scipy.sparse import csr_matrix as _csr_matrix
 
-from lfdtext.base import check_is_fitted
 from lfdtext.gmr import GMR
 from lfdtext.mixture import GMM, _log_gaussian_prec
-from lfdtext.validation import check_array, check_consistent_rows, check_float
+from lfdtext.validation import check_array, check_float
 
 __all__ = [
     "responsibilities",
@@ -909,11 +907,6 @@ class QGMR(GMR):
                          cov_type=cov_type)
         self.gamma = gamma
 
-    def _gmm_params(self) -> dict[str, Any]:
-        p = self.get_params()
-        p.pop("cov_type")
-        return p
-
     def fit(self, X: Any, Y: Any) -> "QGMR":
         """Fit the joint QGMM on ``[X, Y]`` by (24)-(27); precompute the local models.
 
@@ -929,16 +922,8 @@ class QGMR(GMR):
         """
         check_float(self.gamma, "gamma")
         self._check_cov_type()
-        Xa = check_array(X, "X", ndim=(1, 2))
-        Ya = check_array(Y, "Y", ndim=(1, 2))
-        output_1d = Ya.ndim == 1
-        Xa = Xa[:, None] if Xa.ndim == 1 else Xa
-        Ya = Ya[:, None] if Ya.ndim == 1 else Ya
-        check_consistent_rows(X=Xa, Y=Ya)
-        gmm = QGMM(**self._gmm_params()).fit(np.hstack([Xa, Ya]))
-        d_in, d_out = Xa.shape[1], Ya.shape[1]
-        self._setup(gmm, np.arange(d_in), np.arange(d_in, d_in + d_out))
-        self.output_1d_ = bool(output_1d)
+        Xa, Ya, output_1d = self._check_training_data(X, Y)
+        self._fit_joint(QGMM, Xa, Ya, output_1d)
         return self
 
     @classmethod
@@ -968,21 +953,12 @@ class QGMR(GMR):
     def _weights(self, X: np.ndarray) -> np.ndarray:
         """Quantum weights (33) of the rows of a checked ``X``; shape (N, K).
 
-        The log-weighted input densities are formed from the arrays that
-        :class:`lfdtext.GMR` precomputes (as in its ``_log_h``, but without
-        normalising them: ``exp(A + cI)`` only rescales, so any per-row shift
-        gives the same weights).
+        The log-weighted input densities are those of :class:`lfdtext.GMR`
+        (its ``_log_densities``, shifted per row to maximum 0; ``exp(A + cI)``
+        only rescales, so any per-row shift gives the same weights).
         """
         gamma = check_float(self.gamma, "gamma")
-        y = np.matmul(X, self._P)                       # (K, N, D_in)
-        y -= self._Pmu[:, None, :]
-        lp = self.log_normalisers_ - 0.5 * np.einsum("knd,knd->nk", y, y)
-        top = lp.max(axis=1, keepdims=True)
-        lost = ~np.isfinite(top[:, 0])
-        if np.any(lost):  # overflow for astronomically far inputs: equal weights
-            lp[lost] = 0.0
-            top[lost] = 0.0
-        lp -= top
+        lp = self._log_densities(X)
         if gamma > _TINY_GAMMA and lp.shape[0] > _SMALL_BATCH and lp.shape[1] > 1:
             return _fast_secular_responsibilities(lp, gamma)[0]   # rows already shifted
         return _dispatch(lp, gamma, "auto")[0]
@@ -1000,56 +976,17 @@ class QGMR(GMR):
         ``phi_k(x)`` in place of the classical responsibilities.
         """
         Xa = self._check_X(X)
-        H = self._weights(Xa)                           # (N, K)
-        M = self._local_means(Xa)                       # (K, N, D_out)
-        mean = np.einsum("nk,kno->no", H, M)
-        out_mean = mean[:, 0] if self.output_1d_ else mean
-        if not return_cov:
-            return out_mean
-        n, d = Xa.shape[0], self.n_outputs_
-        if self._check_cov_type() == "exact":
-            M -= mean[None, :, :]
-            cov = (H @ self._S_flat).reshape(n, d, d)
-            cov += np.einsum("nk,kno,knp->nop", H, M, M)
-        else:
-            cov = ((H * H) @ self._S_flat).reshape(n, d, d)
-        cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
-        return out_mean, cov
+        return self._predict_from_weights(Xa, self._weights(Xa), return_cov)
 
     def predict_one(self, x: Any, return_cov: bool = False
                     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Prediction for a single input point (see :meth:`lfdtext.GMR.predict_one`)."""
-        try:
-            W1 = self._W1
-        except AttributeError:
-            check_is_fitted(self, "gmm_")
-            raise
-        xv = np.asarray(x, dtype=np.float64).reshape(-1)
-        if xv.size != self.n_features_in_:
-            raise ValueError(f"x must hold {self.n_features_in_} value(s), got shape {np.shape(x)}")
-        v = W1 @ xv
-        v += self._c1
-        z = v[: self._nz]
-        lp = self._G1 @ (z * z)
-        lp += self.log_normalisers_
-        if not math.isfinite(lp.max()):
-            if not np.all(np.isfinite(xv)):
-                raise ValueError("x contains NaN or infinity")
-            lp[:] = 0.0
+        lp, M = self._one_point_parts(x)
         gamma = check_float(self.gamma, "gamma")
         h = _one_point_weights(lp, gamma)
         if h is None:
             h = _dispatch(lp[None, :], gamma, "eigh")[0][0]
-        M = v[self._nz:].reshape(self._k, self.n_outputs_)
-        mean = h @ M
-        if not return_cov:
-            return mean
-        d = self.n_outputs_
-        if self._check_cov_type() == "exact":
-            cov = (h @ self._S_flat).reshape(d, d) + (M.T * h) @ M - np.outer(mean, mean)
-        else:
-            cov = ((h * h) @ self._S_flat).reshape(d, d)
-        return mean, 0.5 * (cov + cov.T)
+        return self._one_point_moments(h, M, return_cov)
 
     def save(self, path: Any) -> None:  # pragma: no cover - simple guard
         """Not supported yet for QGMR."""

@@ -382,6 +382,50 @@ def test_qgmr_bad_inputs():
     np.testing.assert_array_equal(X, keep)
 
 
+def test_qgmr_zero_column_inputs_are_rejected():
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="Y must have at least one column"):
+        QGMR(2).fit(rng.normal(size=(50, 1)), np.zeros((50, 0)))
+    with pytest.raises(ValueError, match="X must have at least one column"):
+        QGMR(2).fit(np.zeros((50, 0)), rng.normal(size=50))
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e4, 1e7])
+def test_qgmr_exact_covariance_is_accurate_far_from_the_origin(offset):
+    """As for GMR: the exact covariance of the quantum-weighted mixture must not
+    lose the small spread of the local means (1e-4) to cancellation when the
+    outputs sit far from zero."""
+    w = np.array([0.3, 0.7])
+    shift = np.array([0.0, offset, -offset])
+    mu0 = np.array([[0.0, 0.0, 0.0], [1.0, 0.01, 0.02]])
+    base = np.diag([1.0, 1e-4, 4e-4])
+    base[1, 2] = base[2, 1] = 1e-4
+    cov = np.stack([base, 2.0 * base])
+    i, o = [0], [1, 2]
+    model = QGMR.from_gmm(GMM.from_parameters(w, mu0 + shift, cov), i, o, gamma=2.0,
+                          cov_type="exact")
+    X = np.array([[-0.3], [0.4], [0.9]])
+    _, C = model.predict(X, return_cov=True)
+    for n, x in enumerate(X):
+        # independent construction at offset 0 (shifting the outputs does not
+        # change their covariance): weights (33) by expm, local models (29) by
+        # explicit inverses, then the second moment minus the squared mean
+        d = np.log(w) + np.array([multivariate_normal(mu0[j, i], cov[j][np.ix_(i, i)]).logpdf(x)
+                                  for j in range(2)])
+        phi = _expm_oracle(d, 2.0)[0]
+        ms, Ss = [], []
+        for j in range(2):
+            gain = cov[j][np.ix_(o, i)] @ np.linalg.inv(cov[j][np.ix_(i, i)])
+            ms.append(mu0[j, o] + gain @ (x - mu0[j, i]))
+            Ss.append(cov[j][np.ix_(o, o)] - gain @ cov[j][np.ix_(i, o)])
+        mean = sum(phi[j] * ms[j] for j in range(2))
+        exact = sum(phi[j] * (Ss[j] + np.outer(ms[j], ms[j])) for j in range(2))
+        exact = exact - np.outer(mean, mean)
+        np.testing.assert_allclose(C[n], exact, rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(model.predict_one(x, return_cov=True)[1], exact,
+                                   rtol=1e-6, atol=1e-12)
+
+
 # ---------------------------------------------------------------- fast paths
 def _hard_rows(rng, n, k):
     """Rows mixing wide spreads, clusters of close poles and exact ties."""
