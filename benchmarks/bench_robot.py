@@ -19,7 +19,7 @@ import time
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
-from timing import best_of  # noqa: E402
+from timing import best_of, print_results  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from lfdtext.robot import (  # noqa: E402
@@ -81,9 +81,7 @@ def main(n_samples: int = 50_000, n_ik: int = 1000, repeat: int = 5) -> dict[str
         "IK points/s (position + pen axis)": n_ik / t_ik_axis,
         "IK cost per point in FK calls (position)": (t_ik_pos / n_ik) / (t_fk / n_ik),
     }
-    width = max(len(k) for k in res)
-    for k, val in res.items():
-        print(f"{k:{width}s} {val:12.3f}")
+    print_results(res)
     return res
 
 

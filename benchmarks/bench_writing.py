@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from timing import best_of
+from timing import best_of, print_results
 
 from lfdtext.align import dtw_path
 from lfdtext.dmp import DMP
@@ -69,9 +69,7 @@ def main(n_dtw: int = 150, n_goals: int = 200) -> dict[str, float]:
         "segmentation samples/s": len(z) / t_seg,
         "lfdtext write (one character, no animation) s": t_write,
     }
-    width = max(len(k) for k in res)
-    for k, val in res.items():
-        print(f"{k:{width}s} {val:12.3f}")
+    print_results(res)
     return res
 
 

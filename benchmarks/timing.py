@@ -43,3 +43,10 @@ def median_pair(fn_a: Callable[[], object], fn_b: Callable[[], object], calls: i
         fn_b()
         tb[j] = time.perf_counter() - t0
     return float(np.median(ta)), float(np.median(tb))
+
+
+def print_results(results: dict[str, float]) -> None:
+    """Print a benchmark's named results, one aligned line each."""
+    width = max(len(k) for k in results)
+    for key, value in results.items():
+        print(f"{key:{width}s} {value:12.3f}")
