@@ -624,6 +624,10 @@ def _fast_secular_core(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndar
 
     bad = ~ok
     bad[rows[~ok_i]] = True
+    # a root on (numerically) tied poles can pass its check and still give a
+    # 0/0 eigenvector: any row that is not finite goes to the safe solver too
+    bad |= ~np.isfinite(log_tr)
+    bad |= ~np.isfinite(acc).all(axis=1)
     if bad.any():                          # rare: the safeguarded solver
         acc[bad], log_tr[bad] = _secular_responsibilities(s[bad], gamma)
     return acc, log_tr

@@ -518,3 +518,28 @@ def test_qgmr_batch_and_one_point_predictions_agree(cov_type):
         m1, c1 = q.predict_one(X[i], return_cov=True)
         np.testing.assert_allclose(m1, mean[i], rtol=0, atol=1e-12)
         np.testing.assert_allclose(c1, cov[i], rtol=0, atol=1e-12)
+
+
+def test_batch_path_with_top_poles_tied_to_round_off():
+    """A row met in QGMM training (two identical components on top, the rest
+    up to 4.6e5 nats below): the batched secular path must not return NaN."""
+    import scipy.linalg
+
+    from lfdtext.quantum import responsibilities
+
+    d = np.array([1.4448446666070192e+01, -1.7638659450835064e+04, -1.3677083264311077e+04,
+                  -2.7085027889166202e+04, -9.5416557693723880e+03, 8.3327766402492216e+00,
+                  -5.5741135899523644e+04, -7.2704847221357722e+03, -4.9577171685851543e+04,
+                  -1.9388428973151003e+04, -9.4370017348272756e+02, -1.9206121517221090e+04,
+                  -2.9142282441467574e+04, -4.1012391866543949e+03, -2.0901268891126590e+04,
+                  -1.9603980250944111e+04, 1.4448446666070190e+01, -1.1198739475289660e+04,
+                  -4.5937293740574858e+05, 1.2253504011846825e+01])
+    A = np.diag(d - d.max() - 2.0) + 2.0
+    E = np.diag(scipy.linalg.expm(A))
+    expected = E / E.sum()
+    for rows in (1, 40):
+        got = responsibilities(np.tile(d, (rows, 1)), 2.0, method="secular")
+        assert np.all(np.isfinite(got))
+        # a tie this close is ill-conditioned for every method: batched eigh
+        # differs from expm by 5e-12 here, so the bound is 1e-11
+        np.testing.assert_allclose(got, np.tile(expected, (rows, 1)), rtol=0, atol=1e-11)
