@@ -20,6 +20,7 @@ __all__ = [
     "data_dir",
     "data_path",
     "load_letters2d",
+    "LETTERS2D_DT",
     "load_sarcos",
     "load_hanzi",
     "load_hanzi_medians",
@@ -67,6 +68,9 @@ POEM_TAUGHT = "一去二三里烟村四五家"
 POEM_GENERATED = "亭台六七座八九十枝花"
 
 LETTERS = tuple("ABCDEFGHIJKLMNOPQRSTUVWXYZ")
+
+#: Sampling period of the 2-D letters demonstrations, in seconds.
+LETTERS2D_DT = 0.01
 
 
 class DataFileError(FileNotFoundError):

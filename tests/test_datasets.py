@@ -15,7 +15,8 @@ def test_letters2d_shapes_and_time_step():
     g = datasets.load_letters2d("g")
     assert g.shape == (13, 200, 2)
     # velocities are the finite differences of positions with dt = 0.01 s
-    np.testing.assert_allclose(d["G_dx"], np.gradient(d["G_x"], 0.01, axis=1), atol=1e-12)
+    np.testing.assert_allclose(d["G_dx"], np.gradient(d["G_x"], datasets.LETTERS2D_DT, axis=1),
+                               atol=1e-12)
     counts = [datasets.load_letters2d(c).shape[0] for c in datasets.LETTERS]
     assert sum(counts) == 340
 

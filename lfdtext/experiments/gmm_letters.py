@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 from tqdm import tqdm
 
-from lfdtext.datasets import load_letters2d
+from lfdtext.datasets import LETTERS2D_DT, load_letters2d
 from lfdtext.experiments import Result, Table, register
 from lfdtext.mixture import GMM
 from lfdtext.validation import check_array, check_int
@@ -42,7 +42,7 @@ __all__ = [
 ]
 
 #: Time step of the letters data set, in seconds.
-DT = 0.01
+DT = LETTERS2D_DT
 
 #: Experiment settings per scale.
 SETTINGS: dict[str, dict[str, Any]] = {

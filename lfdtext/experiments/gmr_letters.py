@@ -31,7 +31,7 @@ import numpy as np
 from scipy.stats import chi2
 from tqdm import tqdm
 
-from lfdtext.datasets import load_letters2d
+from lfdtext.datasets import LETTERS2D_DT, load_letters2d
 from lfdtext.experiments import Result, Table, register
 from lfdtext.gmr import GMR
 from lfdtext.validation import check_array, check_int
@@ -50,7 +50,7 @@ __all__ = [
 ]
 
 #: Time step of the letters data set, in seconds.
-DT = 0.01
+DT = LETTERS2D_DT
 
 #: Experiment settings per scale.
 SETTINGS: dict[str, dict[str, Any]] = {

@@ -33,7 +33,7 @@ from scipy.cluster.vq import kmeans2
 from tqdm import tqdm
 
 from lfdtext.align import dtw_align, lowpass
-from lfdtext.datasets import load_letters2d
+from lfdtext.datasets import LETTERS2D_DT, load_letters2d
 from lfdtext.experiments import Result, Table, register
 from lfdtext.gmr import GMR
 from lfdtext.gp import GPR
@@ -112,7 +112,7 @@ def figure8_demonstrations(n_demos: int, rate_hz: float, *, n_loops: int = 3,
 def letter_demonstrations(n_demos: int, letter: str = "G") -> tuple[list[np.ndarray], float]:
     """The first ``n_demos`` real demonstrations of a letter (pen positions)."""
     demos = load_letters2d(letter)
-    return [d.copy() for d in demos[:n_demos]], 0.01
+    return [d.copy() for d in demos[:n_demos]], LETTERS2D_DT
 
 
 def _velocities(q: np.ndarray, dt: float) -> np.ndarray:
