@@ -13,6 +13,7 @@ import numpy as np
 
 __all__ = [
     "check_array",
+    "check_rows",
     "check_consistent_rows",
     "check_int",
     "check_float",
@@ -84,6 +85,25 @@ def check_array(
     if not allow_nonfinite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or infinity")
     return arr
+
+
+def check_rows(value: Any, name: str, n_columns: int) -> tuple[np.ndarray, bool]:
+    """Accept one row ``(n_columns,)`` or a batch ``(N, n_columns)``.
+
+    Returns
+    -------
+    rows : numpy.ndarray of shape (N, n_columns)
+        A fresh float64 copy (one row becomes a batch of one).
+    single : bool
+        Whether ``value`` was a single row, so that callers can return
+        unbatched results.
+    """
+    arr = check_array(value, name, ndim=(1, 2), n_columns=n_columns)
+    if arr.ndim == 1:
+        if arr.shape[0] != n_columns:
+            raise ValueError(f"{name} must have {n_columns} entries, got shape {arr.shape}")
+        return arr[None, :], True
+    return arr, False
 
 
 def check_consistent_rows(**arrays: np.ndarray) -> None:

@@ -6,6 +6,7 @@ import warnings
 import gmr as gmr_lib
 import numpy as np
 import pytest
+from gmm_params import random_gmm_params as _random_gmm_params
 from hypothesis import given, settings, strategies as st
 from scipy.stats import multivariate_normal
 from sklearn.base import clone
@@ -17,12 +18,7 @@ from lfdtext.mixture import ConvergenceWarning
 
 
 def random_gmm_params(k, d, seed):
-    rng = np.random.default_rng(seed)
-    w = rng.dirichlet(np.ones(k))
-    mu = rng.normal(scale=2.0, size=(k, d))
-    B = rng.normal(size=(k, d, d))
-    cov = B @ np.swapaxes(B, 1, 2) + 0.3 * np.eye(d)
-    return w, mu, cov
+    return _random_gmm_params(k, d, seed, mean_scale=2.0)
 
 
 def explicit_conditional_moments(w, mu, cov, i, o, x):

@@ -5,6 +5,7 @@ import warnings
 
 import numpy as np
 import pytest
+from gmm_params import random_gmm_params as _random_gmm_params
 from scipy.stats import multivariate_normal
 from sklearn.base import clone
 from sklearn.mixture import GaussianMixture
@@ -26,12 +27,7 @@ def blobs(n_per=150, seed=0):
 
 
 def random_gmm_params(k, d, seed):
-    rng = np.random.default_rng(seed)
-    w = rng.dirichlet(np.ones(k))
-    mu = rng.normal(scale=3.0, size=(k, d))
-    B = rng.normal(size=(k, d, d))
-    cov = B @ np.swapaxes(B, 1, 2) + 0.3 * np.eye(d)
-    return w, mu, cov
+    return _random_gmm_params(k, d, seed, mean_scale=3.0)
 
 
 def mixture_logpdf(X, w, mu, cov):

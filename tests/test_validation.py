@@ -143,3 +143,19 @@ def test_check_indices():
 def test_check_indices_errors(value, exc, match):
     with pytest.raises(exc, match=match):
         check_indices(value, "idx", 3)
+
+
+def test_check_rows_single_and_batch():
+    from lfdtext.validation import check_rows
+
+    one = [1.0, 2.0, 3.0]
+    rows, single = check_rows(one, "p", 3)
+    assert single and rows.shape == (1, 3)
+    rows, single = check_rows(np.ones((4, 3)), "p", 3)
+    assert not single and rows.shape == (4, 3)
+    with pytest.raises(ValueError, match="p must have 3 entries"):
+        check_rows([1.0, 2.0], "p", 3)
+    with pytest.raises(ValueError, match="p must have 3 column"):
+        check_rows(np.ones((4, 2)), "p", 3)
+    rows[0, 0] = 99.0
+    assert one[0] == 1.0

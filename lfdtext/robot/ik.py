@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from lfdtext.validation import check_array, check_float, check_int
+from lfdtext.validation import check_array, check_float, check_int, check_rows
 
 if TYPE_CHECKING:  # pragma: no cover
     from lfdtext.robot.model import Arm
@@ -116,12 +116,7 @@ def inverse_kinematics(
         If a target is not reached within ``max_iter`` iterations; the message
         names its index in ``positions``.
     """
-    P = check_array(positions, "positions", ndim=(1, 2), n_columns=3)
-    single = P.ndim == 1
-    if single:
-        if P.shape[0] != 3:
-            raise ValueError(f"positions must have 3 entries, got shape {P.shape}")
-        P = P[None, :]
+    P, single = check_rows(positions, "positions", 3)
     n, nq = P.shape[0], arm.nq
     frame = arm.tool_frame if frame is None else frame
     fid = arm.frame_id(frame)

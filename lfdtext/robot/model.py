@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from lfdtext.datasets import iiwa_model_dir, iiwa_urdf_path
-from lfdtext.validation import check_array, check_float, check_random_state
+from lfdtext.validation import check_array, check_float, check_random_state, check_rows
 
 __all__ = ["Arm", "iiwa", "DEFAULT_COULOMB", "FLANGE_FRAME", "TOOL_FRAME"]
 
@@ -33,16 +33,6 @@ _REFERENCES = {
     "local": pin.ReferenceFrame.LOCAL,
     "world": pin.ReferenceFrame.WORLD,
 }
-
-
-def _check_states(value: Any, name: str, nq: int) -> tuple[np.ndarray, bool]:
-    """Return ``value`` as an (N, nq) float array and whether it was a single (nq,) row."""
-    arr = check_array(value, name, ndim=(1, 2), n_columns=nq)
-    if arr.ndim == 1:
-        if arr.shape[0] != nq:
-            raise ValueError(f"{name} must have {nq} entries, got shape {arr.shape}")
-        return arr[None, :], True
-    return arr, False
 
 
 def _per_joint(value: Any, name: str, nq: int, *, minimum: float = 0.0) -> np.ndarray:
@@ -176,11 +166,11 @@ class Arm:
 
     def check_configurations(self, q: Any, name: str = "q") -> np.ndarray:
         """Validate joint states: an (N, nq) finite float array (a (nq,) row is promoted)."""
-        return _check_states(q, name, self.nq)[0]
+        return check_rows(q, name, self.nq)[0]
 
     def within_limits(self, q: Any, tol: float = 0.0) -> np.ndarray:
         """Boolean (N,) (or scalar) telling whether each configuration is inside the limits."""
-        Q, single = _check_states(q, "q", self.nq)
+        Q, single = check_rows(q, "q", self.nq)
         ok = np.all((Q >= self.lower - tol) & (Q <= self.upper + tol), axis=1)
         return ok[0] if single else ok
 
@@ -191,7 +181,7 @@ class Arm:
     def _states(self, **arrays: Any) -> tuple[list[np.ndarray], bool]:
         out, flags = [], []
         for name, value in arrays.items():
-            arr, single = _check_states(value, name, self.nq)
+            arr, single = check_rows(value, name, self.nq)
             out.append(arr)
             flags.append(single)
         rows = {name: a.shape[0] for name, a in zip(arrays, out)}
@@ -216,7 +206,7 @@ class Arm:
         rotations : ndarray of shape (N, 3, 3) or (3, 3)
         """
         fid = self.frame_id(frame)
-        Q, single = _check_states(q, "q", self.nq)
+        Q, single = check_rows(q, "q", self.nq)
         model, data = self.model, self.data
         pos = np.empty((Q.shape[0], 3))
         rot = np.empty((Q.shape[0], 3, 3))
@@ -247,7 +237,7 @@ class Arm:
         if reference not in _REFERENCES:
             raise ValueError(f"reference must be one of {sorted(_REFERENCES)}, got {reference!r}")
         ref = _REFERENCES[reference]
-        Q, single = _check_states(q, "q", self.nq)
+        Q, single = check_rows(q, "q", self.nq)
         out = np.empty((Q.shape[0], 6, self.nq))
         for i, qi in enumerate(Q):
             out[i] = pin.computeFrameJacobian(self.model, self.data, qi, fid, ref)
@@ -300,7 +290,7 @@ class Arm:
         -------
         ndarray of shape (N, nq, nq) or (nq, nq)
         """
-        Q, single = _check_states(q, "q", self.nq)
+        Q, single = check_rows(q, "q", self.nq)
         out = np.empty((Q.shape[0], self.nq, self.nq))
         for i, qi in enumerate(Q):
             M = pin.crba(self.model, self.data, qi)
@@ -314,7 +304,7 @@ class Arm:
         -------
         ndarray of shape (N, nq) or (nq,)
         """
-        Q, single = _check_states(q, "q", self.nq)
+        Q, single = check_rows(q, "q", self.nq)
         out = np.empty((Q.shape[0], self.nq))
         for i, qi in enumerate(Q):
             out[i] = pin.computeGeneralizedGravity(self.model, self.data, qi)
@@ -350,7 +340,7 @@ class Arm:
         -------
         ndarray, same shape as ``v``
         """
-        V, single = _check_states(v, "v", self.nq)
+        V, single = check_rows(v, "v", self.nq)
         out = self.damping * V + self.coulomb * np.tanh(V / self.friction_eps)
         return out[0] if single else out
 

@@ -29,11 +29,10 @@ from lfdtext.robot.model import (  # noqa: E402
     FLANGE_FRAME,
     TOOL_FRAME,
     Arm,
-    _check_states,
     _per_joint,
 )
 from lfdtext.robot.workspace import WritingPad  # noqa: E402
-from lfdtext.validation import check_array, check_float, check_int  # noqa: E402
+from lfdtext.validation import check_array, check_float, check_int, check_rows  # noqa: E402
 
 __all__ = ["MujocoArm", "TrackingResult", "DEFAULT_KP", "DEFAULT_KD"]
 
@@ -220,7 +219,7 @@ class MujocoArm:
         positions : ndarray of shape (N, 3) or (3,)
         rotations : ndarray of shape (N, 3, 3) or (3, 3)
         """
-        Q, single = _check_states(q, "q", self.nq)
+        Q, single = check_rows(q, "q", self.nq)
         m, d = self.model, self.data
         if frame == TOOL_FRAME:
             idx, xpos, xmat = self._site, d.site_xpos, d.site_xmat
@@ -273,7 +272,7 @@ class MujocoArm:
 
     def mass_matrix(self, q: Any) -> np.ndarray:
         """Dense joint-space inertia matrix from ``mj_fullM``, shape (N, nq, nq) or (nq, nq)."""
-        Q, single = _check_states(q, "q", self.nq)
+        Q, single = check_rows(q, "q", self.nq)
         m, d = self.model, self.data
         out = np.empty((Q.shape[0], self.nq, self.nq))
         M = np.empty((self.nq, self.nq))
@@ -340,17 +339,17 @@ class MujocoArm:
         if n_sub < 1 or abs(n_sub * self.timestep - dt_ref) > 1e-9 * max(1.0, dt_ref):
             raise ValueError(f"t: the spacing {dt_ref} s must be a multiple of the time step "
                              f"{self.timestep} s")
-        Qr, _ = _check_states(q_ref, "q_ref", self.nq)
+        Qr, _ = check_rows(q_ref, "q_ref", self.nq)
         if Qr.shape[0] != T:
             raise ValueError(f"q_ref must have {T} rows (one per time), got {Qr.shape[0]}")
         if v_ref is None:
             Vr = np.gradient(Qr, dt_ref, axis=0)
         else:
-            Vr = _check_states(v_ref, "v_ref", self.nq)[0]
+            Vr = check_rows(v_ref, "v_ref", self.nq)[0]
         if a_ref is None:
             Ar = np.gradient(Vr, dt_ref, axis=0)
         else:
-            Ar = _check_states(a_ref, "a_ref", self.nq)[0]
+            Ar = check_rows(a_ref, "a_ref", self.nq)[0]
         for name, arr in (("v_ref", Vr), ("a_ref", Ar)):
             if arr.shape[0] != T:
                 raise ValueError(f"{name} must have {T} rows (one per time), got {arr.shape[0]}")
@@ -441,7 +440,7 @@ class MujocoArm:
         -------
         ndarray of shape (height, width, 3), dtype uint8
         """
-        Q, single = _check_states(q, "q", self.nq)
+        Q, single = check_rows(q, "q", self.nq)
         if not single:
             raise ValueError(f"q must be a single configuration of shape ({self.nq},)")
         width = check_int(width, "width", minimum=16, maximum=self.model.vis.global_.offwidth)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from lfdtext.validation import check_array, check_float, check_int
+from lfdtext.validation import check_array, check_float, check_int, check_rows
 
 __all__ = ["WritingPad", "default_pad", "lazy_figure8", "glyph_to_pad"]
 
@@ -120,12 +120,7 @@ class WritingPad:
         -------
         ndarray of shape (N, 3) or (3,)
         """
-        P = check_array(points_uv, "points_uv", ndim=(1, 2), n_columns=2)
-        single = P.ndim == 1
-        if single:
-            if P.shape[0] != 2:
-                raise ValueError(f"points_uv must have 2 entries, got shape {P.shape}")
-            P = P[None, :]
+        P, single = check_rows(points_uv, "points_uv", 2)
         h = check_array(lift, "lift", ndim=(0, 1), min_rows=0)
         if h.ndim == 1 and h.shape[0] != P.shape[0]:
             raise ValueError(f"lift must be a scalar or have {P.shape[0]} entries, "
