@@ -1,8 +1,8 @@
 # lfdtext: two entry points, both idempotent on a fresh Debian machine.
 #   make book   set up .venv, execute every notebook, render _build/html
-#   make test   set up .venv, unit tests, strict book build (executes every
-#               notebook once), per-chapter checks of the executed notebooks,
-#               browser check
+#   make test   set up .venv; unit tests and the strict book build (executes
+#               every notebook once) side by side; per-chapter checks of the
+#               executed notebooks; browser check
 SHELL := /bin/bash
 PYTHON ?= python3.11
 VENV := .venv
@@ -52,8 +52,12 @@ book: sysdeps $(STAMP)
 	@echo "The book is at file://$(CURDIR)/_build/html/index.html"
 
 # --- tests -------------------------------------------------------------------
+# The unit tests and the strict build are independent and each runs on one
+# core (one BLAS thread), so they run side by side; the per-chapter checks and
+# the browser check read the build and follow it.
 test: sysdeps $(STAMP)
-	$(MAKE) --no-print-directory unit book-strict executed browser
+	$(MAKE) --no-print-directory -j2 --output-sync=target unit book-strict
+	$(MAKE) --no-print-directory executed browser
 
 unit:
 	MPLBACKEND=Agg $(PY) -m pytest tests lfdtext --doctest-modules --ignore=tests/browser --ignore=tests/book -q -p no:cacheprovider

@@ -17,7 +17,6 @@ environment it is started in.
 """
 from __future__ import annotations
 
-import time
 import warnings
 
 import numpy as np

@@ -20,7 +20,7 @@ the same run, alternately:
 thread; both models always run in the same process, under the same setting.
 
 The machine may be shared and noisy: each ratio is measured in several
-rounds (each the best of a few alternating runs, or a median over many
+rounds (each the best of five alternating runs, or a median over many
 one-point calls) and the median over the rounds is reported, with the
 range in brackets.
 
@@ -149,9 +149,10 @@ def main(argv: list[str] | None = None) -> list[Figure]:
         q = QGMR.from_gmm(gmm, range(dh), range(dh, 2 * dh), gamma=2.0, cov_type="phi2")
         log_h = g._log_h(Q)
         near = float(np.mean((log_h - log_h.max(axis=1, keepdims=True) > -37.0).sum(axis=1)))
-        q.predict(Q[:10])                      # first call outside the timings
+        g.predict(Q[:10])                      # first calls outside the timings
+        q.predict(Q[:10])
 
-        runs = [best_of_pair(lambda: g.predict(Q), lambda: q.predict(Q), repeat=3)
+        runs = [best_of_pair(lambda: g.predict(Q), lambda: q.predict(Q), repeat=5)
                 for _ in range(rounds)]
         tg, tq, r, lo, hi = _summary(runs)
         out.append(Figure(f"{name}: predict 10^4 points, QGMR / GMR", r, "<= 2.0"))

@@ -18,7 +18,6 @@ Usage: ``python benchmarks/bench_robot.py``.
 from __future__ import annotations
 
 import os
-import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

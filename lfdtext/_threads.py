@@ -34,7 +34,7 @@ from typing import Any, Callable, Iterator, TypeVar
 
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["single_blas_thread", "with_single_blas_thread"]
+__all__ = ["blas_thread_count", "single_blas_thread", "with_single_blas_thread"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -83,6 +83,18 @@ def _restore(saved: list[tuple[Any, int]]) -> None:
     for c, n in saved:
         if n is not None and n != 1:
             _set_threads(c, n)
+
+
+def blas_thread_count() -> int:
+    """The largest thread count any loaded BLAS library is set to use now (at least 1).
+
+    Called before a :func:`single_blas_thread` block, it tells how many cores
+    the caller lets BLAS use, so that independent single-threaded pieces of
+    work can be spread over as many Python threads (inside a block it is 1).
+    """
+    shared, per_thread = _blas_pools()
+    counts = [c.get_num_threads() for c in shared + per_thread]
+    return max([n for n in counts if n] or [1])
 
 
 @contextmanager

@@ -194,6 +194,30 @@ def load_hanzi(chars: str | None = None) -> dict[str, list[np.ndarray]]:
     return out
 
 
+@lru_cache(maxsize=2)
+def _hanzi_archive_read(path: str, size: int, mtime_ns: int) -> tuple[np.ndarray, ...]:
+    with np.load(path, allow_pickle=False) as d:
+        arrays = tuple(d[k] for k in ("chars", "char_stroke_start", "stroke_point_start", "points"))
+    for a in arrays:
+        a.flags.writeable = False       # shared by every caller in this process
+    return arrays
+
+
+def hanzi_archive() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arrays of ``data/hanzi/medians.npz``, read once per process (read-only).
+
+    Returns ``(chars, char_stroke_start, stroke_point_start, points)``:
+    character ``chars[i]`` has strokes ``char_stroke_start[i]`` up to
+    ``char_stroke_start[i + 1]``, and stroke ``s`` the points
+    ``points[stroke_point_start[s]:stroke_point_start[s + 1]]``. The file is
+    read again when its size or modification time changes (and its
+    checksum is checked as by :func:`lfdtext.datasets.data_path`).
+    """
+    path = data_path("hanzi/medians.npz")
+    stat = path.stat()
+    return _hanzi_archive_read(str(path), stat.st_size, stat.st_mtime_ns)
+
+
 def load_hanzi_medians(char: str) -> list[np.ndarray]:
     """Stroke medians of any of the 9,574 characters in ``data/hanzi/medians.npz``.
 
@@ -204,14 +228,11 @@ def load_hanzi_medians(char: str) -> list[np.ndarray]:
     """
     if not isinstance(char, str) or len(char) != 1:
         raise ValueError(f"char must be a single character, got {char!r}")
-    path = data_path("hanzi/medians.npz")
-    with np.load(path, allow_pickle=False) as d:
-        chars = d["chars"]
-        i = int(np.searchsorted(chars, char))
-        if i >= chars.size or chars[i] != char:
-            raise ValueError(f"char {char!r} has no stroke data in data/hanzi/medians.npz")
-        cs, ps, pts = d["char_stroke_start"], d["stroke_point_start"], d["points"]
-        return [pts[ps[s]:ps[s + 1]].astype(float) for s in range(cs[i], cs[i + 1])]
+    chars, cs, ps, pts = hanzi_archive()
+    i = int(np.searchsorted(chars, char))
+    if i >= chars.size or chars[i] != char:
+        raise ValueError(f"char {char!r} has no stroke data in data/hanzi/medians.npz")
+    return [pts[ps[s]:ps[s + 1]].astype(float) for s in range(cs[i], cs[i + 1])]
 
 
 def iiwa_model_dir() -> Path:

@@ -86,6 +86,7 @@ from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
+from scipy.signal import lfilter
 
 from lfdtext.approximators._base import split_parameter_vectors
 from lfdtext.base import BaseEstimator, check_is_fitted
@@ -170,6 +171,65 @@ def _exact_step_maps(alpha: float, beta: float, tau: float, dt: float
     M[1, 2] = 1.0 / tau
     E = expm(M * dt)
     return E[:2, :2], E[:2, 2]
+
+
+def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """All states of ``[e, z]_{k+1} = Ad [e, z]_k + Bd f_k`` from ``[e0, 0]``, without a Python loop.
+
+    Parameters
+    ----------
+    Ad : ndarray of shape (2, 2)
+    Bd : ndarray of shape (2,)
+        The exact one-step maps of the transformation system (``_exact_step_maps``).
+    e0 : ndarray of shape (..., D)
+        Initial ``e = y - g``; the initial ``z`` is 0.
+    f : ndarray of shape (..., n - 1, D)
+        Forcing value held over each step.
+
+    Returns
+    -------
+    e, z : ndarray of shape (..., n, D)
+        Sample 0 is the initial state.
+
+    Notes
+    -----
+    By Cayley-Hamilton, ``Ad^2 = t Ad - d I`` with ``t = tr Ad`` and
+    ``d = det Ad``, so each component ``s`` of the state obeys the
+    second-order recurrence ``s_{k+2} = t s_{k+1} - d s_k + Bd_s f_{k+1} +
+    ((Ad Bd)_s - t Bd_s) f_k``: a linear filter run in compiled code
+    (``scipy.signal.lfilter``) from the two first states. It agrees with
+    the step-by-step recurrence to round-off (the filter's poles are those of
+    the stable transformation system).
+    """
+    f = np.asarray(f, dtype=float)
+    e0 = np.asarray(e0, dtype=float)
+    n = f.shape[-2] + 1
+    out_shape = np.broadcast_shapes(e0.shape[:-1], f.shape[:-2]) + (n, f.shape[-1])
+    tr, det = Ad[0, 0] + Ad[1, 1], Ad[0, 0] * Ad[1, 1] - Ad[0, 1] * Ad[1, 0]
+    ABd = Ad @ Bd
+    first = np.broadcast_to(e0[..., None, :], out_shape[:-2] + (1, f.shape[-1]))
+    states = []
+    for s, x0, x1 in ((0, first, Ad[0, 0] * first + Bd[0] * f[..., :1, :]),
+                      (1, np.zeros_like(first), Ad[1, 0] * first + Bd[1] * f[..., :1, :])):
+        x = np.empty(out_shape)
+        x[..., :1, :] = x0
+        if n > 1:
+            x[..., 1:2, :] = x1
+        if n > 2:
+            # x_{k+2} - t x_{k+1} + d x_k = Bd_s f_{k+1} + c f_k, k = 0..n-3; the filter
+            # starts from x_0, x_1 and the forcing f_0 through its initial conditions
+            c = ABd[s] - tr * Bd[s]
+            u = f[..., 1:, :]                                   # f_1 .. f_{n-2}
+            # lfilter's direct form II transposed state after x_0, x_1, f_0 (zi of lfiltic)
+            zi0 = tr * x1 - det * x0 + c * f[..., :1, :]
+            zi1 = -det * x1
+            zi = np.concatenate([zi0, zi1], axis=-2)
+            x[..., 2:, :], _ = lfilter([Bd[s], c], [1.0, -tr, det],
+                                       np.broadcast_to(u, out_shape[:-2] + u.shape[-2:]),
+                                       axis=-2, zi=zi)
+        states.append(x)
+    return states[0], states[1]
 
 
 class DMP(BaseEstimator):
@@ -559,14 +619,9 @@ class DMP(BaseEstimator):
         Ad, Bd = _exact_step_maps(self.alpha, self._beta, tau, dt)
         f_ref = self._forcing_ref(t[:-1] + 0.5 * dt, tau)  # (n-1, D)
         f = np.einsum("bij,nj->bni", S, f_ref)  # (B, n-1, D)
-        e = starts - goals  # (B, D)
-        z = np.zeros((B, D))
-        Y = np.empty((B, n, D))
+        e, _ = integrate_states(Ad, Bd, starts - goals, f)  # (B, n, D)
+        Y = goals[:, None, :] + e
         Y[:, 0] = starts
-        for k in range(n - 1):
-            e, z = (Ad[0, 0] * e + Ad[0, 1] * z + Bd[0] * f[:, k],
-                    Ad[1, 0] * e + Ad[1, 1] * z + Bd[1] * f[:, k])
-            Y[:, k + 1] = goals + e
         return t, (Y if batched else Y[0])
 
     # ---------------------------------------------------------------- parameter vectors

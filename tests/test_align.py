@@ -1,6 +1,4 @@
 """Tests of lfdtext.align: DTW against a brute-force oracle, alignment, filtering."""
-import itertools
-
 import numpy as np
 import pytest
 

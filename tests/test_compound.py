@@ -236,10 +236,17 @@ def test_compound_strokes_follow_the_medians_better(median_library):
             assert np.allclose(s[0], m[0]) and np.linalg.norm(s[-1] - m[-1]) < 1.0
     g = compose_character("习", lib)
     assert g.pieces[0][-1] == HOOK and g.kinds[0] == "+".join(g.pieces[0])
-    # a stroke without corners is its context's primitive generalised to its ends ...
+    # a stroke without corners is its context's primitive (bent to the stroke's bend where the
+    # two differ) generalised to its ends ...
+    from lfdtext.writing.composition import BEND_WARP_MIN
+    from lfdtext.writing.strokes import stroke_bend
+
     single = compose_character("习", lib, compound=False)
     m2 = g.reference[2]
-    assert np.array_equal(g.strokes[2], lib.primitive_for_stroke(m2).generate(m2[0], m2[-1]))
+    prim = lib.primitive_for_stroke(m2)
+    if abs(stroke_bend(m2) - stroke_bend(prim.path)) >= BEND_WARP_MIN:
+        prim = lib.bent_primitive(prim, stroke_bend(m2))
+    assert np.array_equal(g.strokes[2], prim.generate(m2[0], m2[-1]))
     # ... and, from a library without context primitives, exactly as without compound strokes
     _, strokes = median_library
     plain = StrokeLibrary(5, random_state=0, min_context_repeats=0).fit(
@@ -404,3 +411,82 @@ def test_rounded_turn_is_cut_at_its_apex():
     for P in (polyline((400, 0)), polyline((400, 0), (400, -90))):
         assert [p.tolist() for p in split_for_writing(P).pieces] == [
             p.tolist() for p in split_stroke(P).pieces]
+
+
+def test_strokes_are_written_by_primitives_bent_to_their_bend(context_library):
+    from lfdtext.writing.strokes import bend_bin, stroke_bend
+
+    lib, straight, _, _ = context_library
+    b0 = bend_bin(straight[0])
+    flat = lib.contexts_[("horizontal", b0)]
+    # a sine bump of height (b - b_flat) chords on a near-straight path: its bend is b (closed form)
+    for b in (-0.27, -0.1, 0.35):
+        bent = lib.bent_primitive(flat, b)
+        assert bent.kind == flat.kind and bent.chord == flat.chord
+        assert stroke_bend(bent.path) == pytest.approx(b, abs=0.01)
+        assert np.allclose(bent.path[[0, -1]], flat.path[[0, -1]])
+        # its DMP rolls out the bent path (Hausdorff under 1 % of the chord)
+        roll = bent.generate(bent.path[0], bent.path[-1])
+        assert stroke_distance(roll, bent.path, box=flat.chord)[1] < 1.0
+    assert lib.bent_primitive(flat, stroke_bend(flat.path)).path == pytest.approx(flat.path)
+    # an arc bent the other way from every taught context (bend -0.29): the fallback is the
+    # straight context, which compose_stroke bends; it comes much closer than the straight one
+    target = arc(60.0, chord=350.0, n=80, sign=-1.0) + [50.0, 300.0]
+    assert classify_stroke(target) == "horizontal"
+    assert lib.primitive_for_stroke(target) is flat
+    by_flat = stroke_distance(flat.generate(target[0], target[-1]), target)[1]
+    by_bent = stroke_distance(compose_stroke(target, lib)[0], target)[1]
+    assert by_bent < 0.3 * by_flat
+    # a taught bin spans a range of bends: its primitive (bend about 0.2) is bent to a target's
+    # 0.245 in the same bin, and comes closer; a target within BEND_WARP_MIN is written unbent
+    from lfdtext.writing.composition import BEND_WARP_MIN
+
+    curved = lib.contexts_[("horizontal", bend_bin(context_library[2][0]))]
+    for phi, bent_expected in ((2.0 * np.degrees(np.arctan(0.49)), True),
+                               (2.0 * np.degrees(np.arctan(0.41)), False)):
+        target = arc(phi, chord=320.0, n=80) + [100.0, 200.0]
+        assert lib.primitive_for_stroke(target) is curved
+        assert (abs(stroke_bend(target) - stroke_bend(curved.path)) >= BEND_WARP_MIN) == bent_expected
+        plain = curved.generate(target[0], target[-1])
+        written = compose_stroke(target, lib)[0]
+        if bent_expected:
+            assert stroke_bend(written) == pytest.approx(stroke_bend(target), abs=0.01)
+            assert stroke_distance(written, target)[1] < 0.5 * stroke_distance(plain, target)[1]
+        else:
+            assert np.array_equal(written, plain)
+    with pytest.raises(TypeError, match="prim"):
+        lib.bent_primitive("horizontal", 0.1)
+    with pytest.raises(ValueError, match="bend"):
+        lib.bent_primitive(flat, np.nan)
+    with pytest.raises(TypeError, match="bend"):
+        lib.bent_primitive(flat, "0.1")
+
+
+def test_bent_straight_primitive_is_the_half_sine(context_library):
+    """On a straight, evenly sampled path the warp is the whole shape: b c sin(pi x / c) (closed form)."""
+    from dataclasses import replace
+
+    from lfdtext.writing.strokes import stroke_bend
+
+    lib, _, _, _ = context_library
+    flat = lib.primitive_for("horizontal")
+    c, n = 300.0, 101
+    x = np.linspace(0.0, c, n)
+    line = replace(flat, t=np.linspace(0.0, 1.0, n), path=np.column_stack([x, np.zeros(n)]),
+                   chord=c)
+    keep = {k: np.array(getattr(line, k), copy=True) for k in ("t", "path", "repeats")}
+    for b in (0.2, -0.35):
+        bent = lib.bent_primitive(line, b)
+        assert np.allclose(bent.path[:, 0], x, atol=1e-9)
+        assert np.allclose(bent.path[:, 1], b * c * np.sin(np.pi * x / c), atol=1e-9)
+        assert stroke_bend(bent.path) == pytest.approx(b, abs=1e-12)
+        # a new primitive: nothing of the old one is changed or shared
+        for k, v in keep.items():
+            assert np.array_equal(getattr(line, k), v)
+            assert not np.shares_memory(getattr(bent, k), getattr(line, k))
+        # turned and written along a new chord, the DMP keeps the bend (to 1 % of the chord)
+        roll = bent.generate(np.array([100.0, 50.0]), np.array([100.0, 50.0 + 2 * c]))
+        assert stroke_bend(roll) == pytest.approx(b, abs=0.01)
+    closed = replace(line, path=np.vstack([line.path[:-1], line.path[:1]]))
+    with pytest.raises(ValueError, match="distinct start and end"):
+        lib.bent_primitive(closed, 0.1)

@@ -359,3 +359,27 @@ def test_approximator_errors():
         dmp.rollout_batch(np.zeros(8), "offsets", start=np.zeros((2, 2)))
     with pytest.raises(NotFittedError):
         DMP(approximator=LWR(3)).rollout_batch(np.zeros(6), "offsets")
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 40])
+def test_integrate_states_against_scipy_dlsim(n):
+    """The filter form of the exact recurrence against scipy's discrete-time simulator."""
+    from scipy.signal import dlsim
+
+    from lfdtext.dmp import _exact_step_maps, integrate_states
+
+    rng = np.random.default_rng(n)
+    Ad, Bd = _exact_step_maps(25.0, 6.25, 0.8, 0.01)
+    e0 = rng.normal(size=(3, 2))
+    f = 50.0 * rng.normal(size=(3, n - 1, 2))
+    f_in = f.copy()
+    e, z = integrate_states(Ad, Bd, e0, f)
+    assert e.shape == z.shape == (3, n, 2)
+    np.testing.assert_array_equal(f, f_in)                    # inputs untouched
+    for b in range(3):
+        for d in range(2):
+            u = np.append(f[b, :, d], 0.0)                   # dlsim's last input is unused
+            _, _, x = dlsim((Ad, Bd[:, None], np.eye(2), np.zeros((2, 1)), 1.0), u[:, None],
+                            x0=[e0[b, d], 0.0])
+            np.testing.assert_allclose(e[b, :, d], x[:, 0], rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(z[b, :, d], x[:, 1], rtol=1e-12, atol=1e-12)

@@ -10,9 +10,17 @@ from lfdtext.experiments.writing import SETTINGS, run, segmentation_accuracy
 from lfdtext.writing import character_distance
 
 
+#: The default settings with a smaller draw for step 5 (the quality over all
+#: characters): these tests check how its tables are made, which the number of
+#: characters drawn does not change; the chapter runs the default draw.
+SMALL_DRAW = {"quality_chars": 24, "n_worst": 4}
+
+
 @pytest.fixture(scope="module")
 def result():
-    return run_experiment("writing", scale="default")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setitem(SETTINGS, "default", {**SETTINGS["default"], **SMALL_DRAW})
+        return run_experiment("writing", scale="default")
 
 
 def test_registered():
@@ -113,7 +121,9 @@ def test_teaching_and_quality_tables(result):
     from lfdtext.experiments.writing import LIBRARY_VARIANTS
     from lfdtext.writing import compose_character
 
-    d, cfg = result.data, SETTINGS["default"]
+    d = result.data
+    cfg = d.settings
+    assert cfg == {**SETTINGS["default"], **SMALL_DRAW}
     td = d.teaching
     assert len(td.chars) == cfg["quality_chars"] == len(set(td.chars))
     assert [r[0] for r in result.tables["teaching_set"].rows] == list(td.teaching_set.added)

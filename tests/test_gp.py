@@ -8,6 +8,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
 from lfdtext import GPR, MultiTaskGP, nmse
 from lfdtext.base import NotFittedError
+from lfdtext.datasets import load_sarcos
 from lfdtext.gp import (
     CholeskyError,
     gpr_neg_log_marginal_likelihood,
@@ -101,6 +102,32 @@ def test_gpr_optimised_likelihood_no_worse_than_sklearn():
     # the learned model also predicts like sklearn's (same optimum)
     Xt = np.random.default_rng(0).normal(size=(20, 3))
     np.testing.assert_allclose(ours.predict(Xt), ref.predict(Xt), atol=1e-3)
+
+
+@pytest.mark.filterwarnings("ignore:The optimal value found")
+@pytest.mark.parametrize("joint", [0, 1, 6])
+def test_gpr_reaches_sklearn_likelihood_on_sarcos_from_the_same_start(joint):
+    # scikit-learn's default problem (start s^2 = 1, l = 1, sigma_n^2 = 0.1,
+    # box [1e-5, 1e5], one L-BFGS-B start, standardised data) posed to both;
+    # our optimum is scored by scikit-learn's own likelihood. (On these draws
+    # GPR's own start l = sqrt(p) ends lower on joints 1 and 7, and its box
+    # l <= 1e3 costs 0.01 on joint 2: the test needs the same problem.)
+    X, Y = load_sarcos()
+    idx = np.random.default_rng(joint).choice(len(X), 150, replace=False)
+    X, y = X[idx], Y[idx, joint]
+    Xs = (X - X.mean(0)) / X.std(0)
+    b = (1e-5, 1e5)
+    ours = GPR(length_scale=1.0, signal_variance=1.0, noise_variance=0.1, n_restarts=0,
+               length_scale_bounds=b, signal_variance_bounds=b, noise_variance_bounds=b,
+               random_state=0).fit(X, y)
+    ref = GaussianProcessRegressor(
+        ConstantKernel(1.0, b) * RBF(np.ones(X.shape[1]), b) + WhiteKernel(0.1, b),
+        normalize_y=True, random_state=0).fit(Xs, y)
+    theta = np.log(np.concatenate([[ours.signal_variance_], ours.length_scale_,
+                                   [ours.noise_variance_]]))
+    lml_ours = ref.log_marginal_likelihood(theta)
+    assert ours.log_marginal_likelihood_ == pytest.approx(lml_ours, abs=1e-8)
+    assert lml_ours >= ref.log_marginal_likelihood_value_ - 1e-3
 
 
 def test_gpr_two_dimensional_target_is_independent_fits():

@@ -661,6 +661,38 @@ def test_compiled_kernel_on_overlapping_mixtures(k, d_half):
         assert np.array_equal(responsibilities(s[i:i + 1], 2.0, method="secular")[0], got[i])
 
 
+def test_compiled_kernel_rows_give_the_same_bits_at_any_position():
+    """The kernel runs rows of the rational-approximation path in lockstep
+    blocks: a row must give the same bits wherever it falls in a batch (full
+    block, last partial block, between rows of the other paths) and alone,
+    and every row must still match scipy.linalg.expm."""
+    kernel = _needs_kernel()
+    rng = np.random.default_rng(45)
+    k = 5
+    B = rng.normal(size=(k, 4, 4))
+    gmm = GMM.from_parameters(rng.dirichlet(np.full(k, 5.0)), 1.5 * rng.normal(size=(k, 4)),
+                              B @ np.swapaxes(B, 1, 2) / 4 + 0.1 * np.eye(4), random_state=0)
+    X = gmm.sample(5 * kernel._LANES + 7)[0][:, :2]
+    q = QGMR.from_gmm(gmm, [0, 1], [2, 3], gamma=2.0)
+    d = np.vstack([q._log_densities(X), _hard_rows(rng, 40, k),
+                   rng.normal(scale=40.0, size=(30, k))])          # separated rows
+    ref = responsibilities(d, 2.0, method="secular")
+    for seed in range(3):
+        perm = np.random.default_rng(seed).permutation(d.shape[0])
+        assert np.array_equal(responsibilities(d[perm], 2.0, method="secular"), ref[perm])
+    for n in (1, 3, kernel._LANES - 1, kernel._LANES + 1):     # smaller blocks
+        assert np.array_equal(responsibilities(d[:n], 2.0, method="secular"), ref[:n])
+    for i in range(0, d.shape[0], 3):
+        np.testing.assert_allclose(ref[i], _expm_oracle(d[i], 2.0)[0], rtol=0, atol=1e-12)
+    # a long batch, the paths interleaved at random (every queue fills and
+    # carries rows over), against the batched eigh reference on every row
+    long = np.vstack([q._log_densities(gmm.sample(3000)[0][:, :2]),
+                      rng.normal(scale=40.0, size=(1000, k))])
+    long = long[rng.permutation(long.shape[0])]
+    np.testing.assert_allclose(responsibilities(long, 2.0, method="secular"),
+                               responsibilities(long, 2.0, method="eigh"), rtol=0, atol=1e-12)
+
+
 def test_compiled_kernel_flags_rows_that_are_not_finite():
     """A NaN pole makes the kernel flag its row (for the numpy solver), and
     only that row."""
@@ -735,7 +767,7 @@ def test_compiled_kernel_without_a_writable_cache_directory(monkeypatch):
     d = _hard_rows(np.random.default_rng(23), 10, 5)
     s = np.ascontiguousarray(d - d.max(axis=1, keepdims=True))
     resp, lt, st = np.empty_like(s), np.empty(10), np.empty(10, np.int8)
-    fn(s, 2.0, resp, lt, st, *_kernel._NODES)
+    fn(s, 2.0, resp, lt, st)
     assert not st.any()
     for i in range(10):
         np.testing.assert_allclose(resp[i], _expm_oracle(d[i], 2.0)[0], rtol=0, atol=1e-12)
@@ -784,8 +816,9 @@ def test_rational_approximation_of_exp_on_the_negative_axis():
 def test_contour_diagonal_matches_expm(k):
     """The contour integral of the resolvent (Sherman-Morrison diagonal), run
     as plain Python, against scipy.linalg.expm, with the shift at the top
-    eigenvalue, 1e-3 and 0.6 nat above it (the result must not depend on the
-    shift; the kernel takes an upper bound within ~0.5 nat)."""
+    eigenvalue and 1e-3, 0.5 and 0.6 nat above it, one shift per lane of a
+    block (the result must not depend on the shift; the kernel takes an upper
+    bound within 0.5 nat)."""
     from lfdtext.quantum import _kernel
 
     rng = np.random.default_rng(30 + k)
@@ -795,13 +828,17 @@ def test_contour_diagonal_matches_expm(k):
             A = np.full((k, k), gamma) + np.diag(d - gamma)
             lam = np.linalg.eigvalsh(A)[-1]
             E = sl.expm(A - lam * np.eye(k))
-            for shift in (lam, lam + 1e-3, lam + 0.6):
-                m = _kernel._NODES[0].size
-                u, v, h = np.empty((m, k)), np.empty((m, k)), np.empty((m, 2))
-                acc = np.empty(k)
-                # poles p = d (the kernel's frame: A = diag(p - gamma) + gamma 1 1^T)
-                # relative to shift + gamma
-                tr = _kernel._contour_py(d - (shift + gamma), gamma, *_kernel._NODES, u, v, h, acc)
-                np.testing.assert_allclose(acc / tr, np.diag(E) / np.trace(E), rtol=0, atol=1e-12)
-                np.testing.assert_allclose(np.log(tr) + shift, np.log(np.trace(E)) + lam,
+            shifts = lam + np.array([0.0, 1e-3, 0.5, 0.6])
+            m, lanes = _kernel._NODES[0].size, shifts.size
+            # one lane per shift: poles p = d (the kernel's frame: A = diag(p -
+            # gamma) + gamma 1 1^T) relative to shift + gamma
+            e = d[:, None] - (shifts + gamma)[None, :]
+            work = [np.empty((m, k, lanes)), np.empty((m, k, lanes)), np.empty((m, lanes)),
+                    np.empty((m, lanes)), np.empty(lanes), np.empty(lanes)]
+            acc, tr = np.empty((k, lanes)), np.empty(lanes)
+            _kernel._contour_lanes(lanes, e, k, gamma, *_kernel._NODES, *work, acc, tr)
+            for j, shift in enumerate(shifts):
+                np.testing.assert_allclose(acc[:, j] / tr[j], np.diag(E) / np.trace(E),
+                                           rtol=0, atol=1e-12)
+                np.testing.assert_allclose(np.log(tr[j]) + shift, np.log(np.trace(E)) + lam,
                                            rtol=1e-12)

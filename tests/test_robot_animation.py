@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import umsgpack   # meshcat's message format (a dependency of meshcat)
 
-from lfdtext.robot import animation, default_pad, iiwa
+from lfdtext.robot import animation, default_pad
 from lfdtext.robot.animation import animate, embed, keyframe_indices, meshcat_visualizer
 
 DT = 0.02

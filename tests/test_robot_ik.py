@@ -9,9 +9,7 @@ from lfdtext.datasets import load_hanzi
 from lfdtext.robot import (
     IKError,
     WritingPad,
-    default_pad,
     glyph_to_pad,
-    iiwa,
     inverse_kinematics,
     lazy_figure8,
 )

@@ -247,8 +247,6 @@ class LWPR(MixtureOfLinearModels):
 
     def _update_one(self, st: dict[str, np.ndarray], s: dict[str, Any], x: np.ndarray,
                     y: float) -> None:
-        d = x.size
-        R = d
         K = st["c"].shape[0]
         if K:
             dxall = x[None] - st["c"]

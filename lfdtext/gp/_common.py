@@ -2,10 +2,13 @@
 """
 from __future__ import annotations
 
-from typing import Any
+import ctypes
+import functools
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable, Iterable
 
 import numpy as np
-from scipy.linalg import cholesky, lapack, solve_triangular
+from scipy.linalg import cholesky, cython_blas, cython_lapack, lapack, solve_triangular
 from scipy.optimize import minimize
 
 from lfdtext.base import check_has_features, check_target_given
@@ -97,6 +100,109 @@ def nmse(y_true: Any, y_pred: Any) -> np.ndarray | float:
         raise ValueError("y_true has a constant column; its nMSE is undefined")
     out = np.mean((yt - yp) ** 2, axis=0) / var
     return float(out) if yt.ndim == 1 else out
+
+
+# --------------------------------------------------------------------------
+# LAPACK / BLAS calls that release the GIL, for independent blocks in threads
+# --------------------------------------------------------------------------
+_capsule_name = ctypes.PYFUNCTYPE(ctypes.c_char_p, ctypes.py_object)(
+    ("PyCapsule_GetName", ctypes.pythonapi))
+_capsule_pointer = ctypes.PYFUNCTYPE(ctypes.c_void_p, ctypes.py_object, ctypes.c_char_p)(
+    ("PyCapsule_GetPointer", ctypes.pythonapi))
+
+
+@functools.cache
+def _routine(module_name: str, name: str):
+    """A Fortran routine of scipy's BLAS or LAPACK as a ctypes function.
+
+    scipy publishes the addresses of the routines it links against in the
+    capsules of ``scipy.linalg.cython_blas`` and ``cython_lapack``; a ctypes
+    function made from such an address releases the GIL while it runs
+    (scipy's own ``dpotrf`` wrapper holds it), so that several Python threads
+    can factor independent matrices at the same time. Every argument is
+    passed by address, as Fortran expects.
+    """
+    module = {"cython_blas": cython_blas, "cython_lapack": cython_lapack}[module_name]
+    capsule = module.__pyx_capi__[name]
+    return ctypes.CFUNCTYPE(None)(_capsule_pointer(capsule, _capsule_name(capsule)))
+
+
+def _int(value: int) -> Any:
+    return ctypes.byref(ctypes.c_int(value))
+
+
+def _fortran_matrix(a: np.ndarray, name: str) -> tuple[int, int, int]:
+    """Rows, columns and leading dimension of a Fortran-ordered float64 (view) ``a``."""
+    if a.dtype != np.float64 or a.ndim not in (1, 2) or a.strides[0] != 8 \
+            or (a.ndim == 2 and a.strides[1] % 8) or not a.flags.writeable:
+        raise ValueError(f"{name} must be a writeable float64 array with unit row stride")
+    rows = a.shape[0]
+    cols = a.shape[1] if a.ndim == 2 else 1
+    ld = a.strides[1] // 8 if a.ndim == 2 and cols > 1 else max(rows, 1)
+    if ld < max(rows, 1):
+        raise ValueError(f"{name} must have columns at least {rows} entries apart in memory")
+    return rows, cols, ld
+
+
+def _potrf(a: np.ndarray) -> int:
+    """Lower Cholesky factor of ``a`` in place (LAPACK ``dpotrf``), GIL released.
+
+    ``a`` is a Fortran-ordered view, e.g. the transpose of a C-ordered
+    symmetric matrix; only its lower triangle is read and overwritten, by
+    ``L`` with ``a = L L^T``. Returns LAPACK's ``info`` (0 on success).
+    """
+    n, _, lda = _fortran_matrix(a, "a")
+    info = ctypes.c_int(0)
+    _routine("cython_lapack", "dpotrf")(b"L", _int(n), ctypes.c_void_p(a.ctypes.data),
+                                        _int(lda), ctypes.byref(info))
+    return info.value
+
+
+def _cho_solve_vector(a: np.ndarray, x: np.ndarray) -> None:
+    """``x <- (L L^T)^{-1} x`` in place for one vector, from the factor made by :func:`_potrf`.
+
+    Two BLAS ``dtrsv`` passes, GIL released: for a single right-hand side
+    they were measured three times faster than LAPACK's ``dpotrs`` (which
+    goes through the matrix-matrix solve) on OpenBLAS, n = 500 and 2000.
+    """
+    n, _, lda = _fortran_matrix(a, "a")
+    rows, _, _ = _fortran_matrix(x, "x")
+    if x.ndim != 1 or rows != n:
+        raise ValueError(f"x must be a vector of {n} entries, got shape {x.shape}")
+    trsv = _routine("cython_blas", "dtrsv")
+    for trans in (b"N", b"T"):
+        trsv(b"L", trans, b"N", _int(n), ctypes.c_void_p(a.ctypes.data), _int(lda),
+             ctypes.c_void_p(x.ctypes.data), _int(1))
+
+
+def _half_solve(a: np.ndarray, b: np.ndarray) -> None:
+    """``b <- L^{-1} b`` in place from the factor made by :func:`_potrf` (BLAS ``dtrsm``), GIL released.
+
+    The squared norm of a column of the result is ``b^T (L L^T)^{-1} b``
+    for the original column.
+    """
+    n, _, lda = _fortran_matrix(a, "a")
+    rows, k, ldb = _fortran_matrix(b, "b")
+    if rows != n:
+        raise ValueError(f"b must have {n} rows, got {rows}")
+    one = ctypes.c_double(1.0)
+    _routine("cython_blas", "dtrsm")(b"L", b"L", b"N", b"N", _int(n), _int(k), ctypes.byref(one),
+                                     ctypes.c_void_p(a.ctypes.data), _int(lda),
+                                     ctypes.c_void_p(b.ctypes.data), _int(ldb))
+
+
+def _map_blocks(work: Callable[[int], Any], blocks: Iterable[int], n_workers: int) -> list:
+    """``[work(i) for i in blocks]``, spread over ``n_workers`` Python threads.
+
+    Meant for independent blocks whose work releases the GIL (the routines
+    above, large numpy operations) under one BLAS thread; the results come
+    back in the order of ``blocks`` whatever the number of workers.
+    """
+    blocks = list(blocks)
+    if n_workers <= 1 or len(blocks) <= 1:
+        return [work(i) for i in blocks]
+    with ThreadPoolExecutor(max_workers=min(n_workers, len(blocks))) as pool:
+        return list(pool.map(work, blocks))
 
 
 # --------------------------------------------------------------------------

@@ -2,13 +2,13 @@
 """
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cholesky, eigh, solve_triangular
-from scipy.linalg.lapack import dpotrf, dpotrs
+from scipy.linalg import cholesky, eigh
 
-from lfdtext._threads import single_blas_thread
+from lfdtext._threads import blas_thread_count, single_blas_thread
 from lfdtext.base import BaseEstimator, check_is_fitted, check_n_features, RegressorMixin
 from lfdtext.gaussian import LOG_2PI as _LOG_2PI
 from lfdtext.kernels import se_ard, se_ard_log_length_scale_grad
@@ -16,8 +16,12 @@ from lfdtext.validation import check_array, check_int, check_random_state
 from lfdtext.gp._common import (
     _check_bounds,
     _check_training_data,
+    _cho_solve_vector,
+    _half_solve,
     _initial_length_scale,
+    _map_blocks,
     _minimise,
+    _potrf,
     _positive_vector,
     _Standardiser,
 )
@@ -68,7 +72,7 @@ def _kron_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, *,
 
 
 def _rotated_cholesky(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray,
-                      Y: np.ndarray | None = None):
+                      Y: np.ndarray | None = None, *, n_workers: int = 1):
     """Cholesky factors of ``C = Kf (x) Kx + diag(noise) (x) I`` in the rotated task basis.
 
     With ``P = D^{-1/2} U_f`` from the eigendecomposition
@@ -80,12 +84,16 @@ def _rotated_cholesky(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray,
     flops, part of them memory-bound).
 
     Each block is formed, factored in place and (with ``Y``) solved against
-    its column of ``Y P`` before the next one is touched, so that it is still
-    in cache for the solve. The blocks run on one BLAS thread: on the
-    two-core machine this was measured on, a threaded factorisation of each
-    block was 3 to 6 times slower than a single-threaded one whenever other
-    work shared the cores (n = 1000 and 2000), and no faster at n = 500 on
-    an idle machine.
+    its column of ``Y P`` in one go, so that it is still in cache for the
+    solve. Every block runs on one BLAS thread, and the ``m`` independent
+    blocks are spread over ``n_workers`` Python threads: LAPACK is called
+    through :func:`~lfdtext.gp._common._potrf`, which releases the GIL. On
+    the two-core machine this was measured on, a threaded factorisation of
+    each block was 3 to 6 times slower than a single-threaded one whenever
+    other work shared the cores (n = 1000 and 2000); blocks side by side on
+    single-threaded BLAS share the cores without that loss. Each block's
+    arithmetic is the same whatever ``n_workers``, so the results are
+    identical bit for bit.
 
     Returns ``lf, P, F`` with ``F`` of shape ``(m, n, n)``: ``F[i].T`` is a
     Fortran-ordered array whose lower triangle is the Cholesky factor
@@ -99,26 +107,61 @@ def _rotated_cholesky(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray,
     np.maximum(lf, 0.0, out=lf)
     P = s[:, None] * Uf
     F = np.empty((m, n, n))
-    d = np.arange(n)
-    Z = None if Y is None else Y @ P
-    beta = None if Z is None else np.empty_like(Z)
-    logdet = 0.0
+    # Fortran order: column i of Y P is contiguous and is solved in place
+    beta = None if Y is None else np.asfortranarray(Y @ P)
+
+    def block(i: int) -> float:
+        Fi = F[i]
+        np.multiply(Kx, lf[i], out=Fi)
+        diagonal = Fi.reshape(-1)[::n + 1]
+        diagonal += 1.0
+        # Fi is symmetric, so its transpose (a Fortran-ordered view) is the
+        # same matrix; LAPACK factors it in place, without a copy
+        if _potrf(Fi.T) != 0:
+            # only by round-off: lf_i >= 0 and Kx is positive semi-definite
+            raise np.linalg.LinAlgError("lf_i Kx + I is not positive definite")
+        if beta is None:
+            return 0.0
+        _cho_solve_vector(Fi.T, beta[:, i])
+        return 2.0 * float(np.sum(np.log(diagonal)))
+
     with single_blas_thread():
-        for i in range(m):
-            Fi = F[i]
-            np.multiply(Kx, lf[i], out=Fi)
-            Fi[d, d] += 1.0
-            # Fi is symmetric, so its transpose (a Fortran-ordered view) is the
-            # same matrix; LAPACK factors it in place, without a copy
-            if dpotrf(Fi.T, lower=1, clean=0, overwrite_a=1)[1] != 0:
-                # only by round-off: lf_i >= 0 and Kx is positive semi-definite
-                raise np.linalg.LinAlgError("lf_i Kx + I is not positive definite")
-            if Z is not None:
-                beta[:, i] = dpotrs(Fi.T, Z[:, i], lower=1)[0]
-                logdet += 2.0 * float(np.sum(np.log(np.diagonal(Fi))))
+        logdets = _map_blocks(block, range(m), n_workers)
     if Y is None:
         return lf, P, F
+    logdet = 0.0
+    for value in logdets:  # in block order, whatever the number of workers
+        logdet += value
     return lf, P, F, beta, logdet
+
+
+def _n_workers(flops: float = np.inf) -> int:
+    """Python threads for the blocks: as many as the caller lets BLAS use, at most the cores.
+
+    One thread for work of fewer than ``_MIN_THREADED_FLOPS`` flops, where
+    starting the threads would cost more than they save.
+    """
+    if flops < _MIN_THREADED_FLOPS:
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(blas_thread_count(), cores or 1))
+
+
+_MIN_THREADED_FLOPS = 1e7  # about half a millisecond of work; a thread starts in about 0.1 ms
+
+
+# Conditioning uses the eigendecomposition of K^x instead of the m Cholesky
+# factorisations from this many tasks on. One-thread measurements
+# (OpenBLAS, n = 500 to 2000): the eigendecomposition (syevd) took as long as
+# 8 to 12 of the n x n factorisations, so for the posterior mean the
+# factorisations are faster up to about ten tasks; with the posterior
+# variances too, whose eigen route costs one product K_* U_x (2 n^2 n*
+# flops) against m triangular solves (m n^2 n*), the two routes broke even
+# at m = 5 to 9 for n* = 200. With several threads the factorisations are
+# shared among them and the eigendecomposition is not, which would move the
+# break-even point up; the choice depends on m alone all the same, so that
+# the predictions are the same bits whatever the thread setting.
+_EIGEN_ROUTE_MIN_TASKS = 10
 
 
 def multitask_neg_log_marginal_likelihood(theta: np.ndarray, X: np.ndarray,
@@ -260,14 +303,17 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
         dynamics*, eqs. (eq-mt-eig) and (eq-mt-solve) (the eigen-factors and
         the solve ``A``), with the gradient of eq. (eq-mt-grad-kf). The
         hyperparameter search runs numpy's and scipy's BLAS on one thread and
-        restores the caller's thread setting afterwards. Conditioning on the
-        data at the final hyperparameters uses the rotated task basis of
-        eq. (eq-mt-eig) with ``m`` Cholesky factorisations of
-        ``lf_i K^x + I`` in place of the eigendecomposition of ``K^x``
-        (``m n^3 / 3`` flops, all in level-3 BLAS), each block formed,
-        factored and solved in turn, also on one BLAS thread (faster than a
-        threaded factorisation of the blocks on a two-core machine whose
-        cores other work shares); the caller's setting is restored afterwards.
+        restores the caller's thread setting afterwards (the gradient needs
+        the eigendecomposition of ``K^x``). Conditioning on the data at the
+        final hyperparameters uses the rotated task basis of eq. (eq-mt-eig)
+        with ``m`` Cholesky factorisations of ``lf_i K^x + I`` in place of
+        the eigendecomposition of ``K^x`` (``m n^3 / 3`` flops, all in
+        level-3 BLAS), each block formed, factored and solved in turn on one
+        BLAS thread, the blocks side by side on as many Python threads as
+        the caller lets BLAS use (the LAPACK calls release the GIL; the
+        results do not depend on the number of threads). From ten tasks
+        on, the eigendecomposition of ``K^x`` is the faster route and is
+        used instead. The caller's thread setting is restored afterwards.
         """
         X, Y = _check_training_data(X, Y, self, name="Y", ndim=2)
         n, p = X.shape
@@ -328,13 +374,25 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
         # conditioning: m Choleskys in the rotated task basis (eq-mt-solve with
         # the eigendecomposition of K^x replaced by Cholesky factors), m n^3 / 3
         # flops against several n^3 for the eigendecomposition the gradient
-        # uses, on one BLAS thread (see _rotated_cholesky)
+        # uses, on one BLAS thread per block, blocks side by side on as many
+        # Python threads as the caller lets BLAS use (see _rotated_cholesky);
+        # with many tasks the eigendecomposition of eq-mt-eig is the faster
+        # of the two (see _EIGEN_ROUTE_MIN_TASKS)
         with single_blas_thread():
             Kx = se_ard(Xs, Xs, ls)
-            lf, P, F, beta, logdet = _rotated_cholesky(Kx, Kf, noise, Ys)
+            if m >= _EIGEN_ROUTE_MIN_TASKS:
+                lx, Ux, lf, P, S = _kron_factors(Kx, Kf, noise, overwrite_kx=True)
+                inv_S = 1.0 / S
+                self._alpha = Ux @ (((Ux.T @ Ys) @ P) * inv_S) @ P.T
+                logdet = float(np.sum(np.log(S)))
+                self._chol, self._eigen = None, (Ux, inv_S)
+            else:
+                lf, P, F, beta, logdet = _rotated_cholesky(
+                    Kx, Kf, noise, Ys, n_workers=_n_workers(m * n ** 3 / 3))
+                self._alpha = beta @ P.T
+                self._chol, self._eigen = F, None
             del Kx
-            self._alpha = beta @ P.T
-        self._chol, self._A2 = F, (P.T @ Kf) ** 2
+        self._A2 = (P.T @ Kf) ** 2
         self._X = Xs
         self.n_features_in_ = p
         self.n_tasks_ = m
@@ -383,12 +441,33 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
             mean = mean * self._y_scale.std + self._y_scale.mean
         if not return_std:
             return mean
+        if self._eigen is not None:
+            # quad[:, k] = sum_i (P^T K^f)_{ik}^2 k_*^T U_x diag(1 / S[:, i]) U_x^T k_*
+            Ux, inv_S = self._eigen
+            with single_blas_thread():
+                V = Ks @ Ux
+                quad = ((V * V) @ inv_S) @ self._A2
+            var = np.maximum(np.diag(self.task_covariance_)[None, :] - quad, 0.0)
+            return mean, np.sqrt(var) * self._y_scale.std
         # quad[:, k] = sum_i (P^T K^f)_{ik}^2 ||L_i^{-1} k_*||^2: m triangular
-        # solves (level-3 BLAS, on the caller's thread setting)
-        Q = np.empty((Ks.shape[0], self.n_tasks_))
-        for i in range(self.n_tasks_):
-            V = solve_triangular(self._chol[i].T, Ks.T, lower=True, check_finite=False)
-            Q[:, i] = np.einsum("ij,ij->j", V, V)
-        quad = Q @ self._A2
+        # solves (level-3 BLAS), one BLAS thread each, side by side on as
+        # many Python threads as the caller lets BLAS use; when the m solves
+        # do not share out evenly, each is cut into as many pieces of test
+        # points as there are workers
+        m, (n_test, n) = self.n_tasks_, Ks.shape
+        n_workers = _n_workers(m * n * n * n_test)
+        n_pieces = 1 if m % n_workers == 0 else min(n_workers, n_test)
+        edges = np.linspace(0, n_test, n_pieces + 1).astype(int)
+        Q = np.empty((m, n_test))
+
+        def block(piece: int) -> None:
+            i, j = divmod(piece, n_pieces)
+            V = np.array(Ks[edges[j]:edges[j + 1]].T, order="F")  # (n, points)
+            _half_solve(self._chol[i].T, V)
+            Q[i, edges[j]:edges[j + 1]] = np.einsum("ij,ij->j", V, V)
+
+        with single_blas_thread():
+            _map_blocks(block, range(m * n_pieces), n_workers)
+            quad = Q.T @ self._A2
         var = np.maximum(np.diag(self.task_covariance_)[None, :] - quad, 0.0)
         return mean, np.sqrt(var) * self._y_scale.std

@@ -12,12 +12,13 @@ compiled with numba, in these steps per row:
    it) and that with all other poles lumped at the second largest (above);
 2. if the lower bound leaves room for several eigenvalues of weight above
    ``e^-37`` and no pole lies more than 1000 nats below the top: the top
-   root, coarsely (to a step of 0.25 nat), by a rational iteration that
+   root, coarsely (an upper bound proven within 0.5 nat, usually after one
+   evaluation of the secular function), by a rational iteration that
    keeps the top pole exact and models all the others by one pole at the
    second largest (value and slope matched), on the poles in their own
    order; if it confirms several weighty eigenvalues (overlapping
    components), the diagonal of ``exp(A - lambda I)`` for an upper bound
-   ``lambda`` within about 0.25 nat of the top eigenvalue, as
+   ``lambda`` within about 0.5 nat of the top eigenvalue, as
    ``r(A - lambda I)`` with ``r`` the type (14, 14) rational approximation of
    ``exp`` on ``(-inf, 0]`` of Caratheodory-Fejer type (Trefethen, Weideman
    and Schmelzer, 2006; uniform error 4.3e-14, checked by the tests): the
@@ -38,11 +39,22 @@ compiled with numba, in these steps per row:
    the secular function; roots proven to weigh less than ``e^-37`` are left
    out.
 
+The rows of step 2 are gathered in blocks of ``_LANES`` and run in
+lockstep: the coarse top root and the rational approximation loop over the
+rows of a block innermost, so that the compiler issues one vector
+instruction for several rows (measured 2x faster than one row at a time
+on 5-component mixtures), and a row whose iteration has stopped keeps its
+values while the others go on. No reassociation or contraction is allowed
+anywhere, so every row goes through the same correctly rounded operations,
+in the same order, whether it is computed in a vector lane or alone, in a
+full block or in the last, partial one: a row gives the same bits alone as
+in any batch, at any position.
+
 ``kernel()`` returns the compiled function or ``None`` when numba is not
 installed (the caller then uses the numpy paths of ``_secular``). The
 compiled code is cached on disk where numba finds a writable cache directory
 (beside this file, else the user's cache directory) and compiled in memory at
-first use otherwise. The results do not depend on the other rows of a batch.
+first use otherwise.
 
 References
 ----------
@@ -75,138 +87,249 @@ _MAX_ITER = 60
 _CONTOUR_MIN = 3
 _CONTOUR_SMALL_K = 8
 _CONTOUR_WINDOW = 1000.0
-# Top-root step (nats) after which the path is chosen: the contour integral
-# takes an upper bound on the top eigenvalue within ~0.5 nat of it (its error
-# grows like exp(shift - lambda_top), relative to the trace)
+# The contour integral takes an upper bound on the top eigenvalue close to
+# it (its error grows like exp(shift - lambda_top), relative to the trace):
+# the coarse top root stops at a model root proven to be within _SLACK nats
+# above the root (the tests check the contour to 1e-12 with shifts up to
+# 0.6 nat above it; at 1 nat and K = 30 round-off reaches 1.2e-12), or after
+# a step below _COARSE nats
+_SLACK = 0.5
 _COARSE = 0.25
 _STALL = 8                # iterations after which a step of 64 eps is round-off
 _LOG_1E17 = math.log(1e-17)
+# Rows run in lockstep (a multiple of the vector width; 16 to 32 measured
+# alike, 8 slower)
+_LANES = 24
+_ACTIVE = 3.0             # state of a lane still iterating in _top_lanes
 
 
-def _contour_py(e, gamma, zr, zi, wr, wi, ur, ui, hs, acc):  # pragma: no cover - compiled
-    """Diagonal of ``exp(A')`` as that of the rational function
-    ``r(A') = _R0 I + sum_m 2 Re(w_m (z_m I - A')^-1)`` (``r ~ exp`` on
-    ``(-inf, 0]``; see ``_NODES``).
+def _contour_lanes(nl, E, k, gamma, zr, zi, wr, wi, UR, UI, H0, H1, S0, S1, acc,
+                   tot):  # pragma: no cover - compiled
+    """Diagonal of ``exp(A')`` for the rows ``l < nl`` of a block, as that
+    of the rational function ``r(A') = _R0 I + sum_m 2 Re(w_m (z_m I -
+    A')^-1)`` (``r ~ exp`` on ``(-inf, 0]``; see ``_NODES``).
 
-    ``A' = diag(e) + gamma 1 1^T`` with ``e = p - shift``, the poles in the
-    frame of an upper bound on the top eigenvalue (``shift >= lambda_top +
-    gamma``, so that the spectrum of ``A'`` is in ``(-inf, 0]``; the result
-    does not depend on the shift beyond its error, ~4e-14 relative to the
-    largest ``exp``); the resolvent's diagonal is, by Sherman-Morrison,
-    ``u_k + gamma u_k^2 / (1 - gamma sum_j u_j)`` with ``u_k = 1 / (z - e_k)``.
-    Poles ``z = zr + i zi`` and weights ``w`` of the upper half plane (the
-    others are their complex conjugates). Writes the diagonal into ``acc``;
-    returns its sum (the trace). ``ur``, ``ui`` (M, K) and ``hs`` (M, 2) are
-    work arrays (the poles are independent chains, not one after another).
-    Compiled with reassociation and contraction allowed (its sums
-    vectorise; ``e`` is formed by the caller, outside that licence).
+    ``A' = diag(e) + gamma 1 1^T`` with ``e = E[:k, l]`` the poles of row
+    ``l`` in the frame of an upper bound on its top eigenvalue (``shift >=
+    lambda_top + gamma``, so that the spectrum of ``A'`` is in ``(-inf, 0]``;
+    the result does not depend on the shift beyond its error, ~4e-14
+    relative to the largest ``exp``); the resolvent's diagonal is, by
+    Sherman-Morrison, ``u_k + gamma u_k^2 / (1 - gamma sum_j u_j)`` with
+    ``u_k = 1 / (z - e_k)``. Poles ``z = zr + i zi`` and weights ``w`` of the
+    upper half plane (the others are their complex conjugates). Writes the
+    diagonal into ``acc[:k, l]`` and the trace into ``tot[l]``; ``UR``,
+    ``UI`` (M, K, L), ``H0``, ``H1`` (M, L), ``S0`` and ``S1`` (L,) are work
+    arrays. The rows are the innermost loop (one vector instruction serves
+    several): each goes through the same operations as alone.
     """
-    k = e.shape[0]
     nm = zr.shape[0]
     for i in range(k):
-        acc[i] = _R0
+        for l in range(nl):
+            acc[i, l] = _R0
     # u = 1 / (z - e) at every node, and h = w gamma / (1 - gamma sum u)
     for m in range(nm):
         a = zr[m]
         b = zi[m]
         b2 = b * b
-        sr = 0.0
-        si = 0.0
+        for l in range(nl):
+            S0[l] = 0.0
+            S1[l] = 0.0
         for i in range(k):
-            dr = a - e[i]
-            q = 1.0 / (dr * dr + b2)
-            vr = dr * q
-            vi = -b * q
-            ur[m, i] = vr
-            ui[m, i] = vi
-            sr += vr
-            si += vi
-        dr = 1.0 - gamma * sr
-        di = -gamma * si
-        q = gamma / (dr * dr + di * di)
-        gr = dr * q
-        gi = -di * q
-        hs[m, 0] = wr[m] * gr - wi[m] * gi
-        hs[m, 1] = wr[m] * gi + wi[m] * gr
+            for l in range(nl):
+                dr = a - E[i, l]
+                q = 1.0 / (dr * dr + b2)
+                vr = dr * q
+                vi = -b * q
+                UR[m, i, l] = vr
+                UI[m, i, l] = vi
+                S0[l] += vr
+                S1[l] += vi
+        cr = wr[m]
+        ci = wi[m]
+        for l in range(nl):
+            dr = 1.0 - gamma * S0[l]
+            di = -gamma * S1[l]
+            q = gamma / (dr * dr + di * di)
+            gr = dr * q
+            gi = -di * q
+            H0[m, l] = cr * gr - ci * gi
+            H1[m, l] = cr * gi + ci * gr
     for m in range(nm):
         cr = wr[m]
         ci = wi[m]
-        hr = hs[m, 0]
-        hi = hs[m, 1]
         for i in range(k):
-            vr = ur[m, i]
-            vi = ui[m, i]
-            # 2 Re(w u) + 2 Re(h u^2)
-            acc[i] += 2.0 * ((cr * vr - ci * vi)
-                             + (hr * (vr * vr - vi * vi) - hi * (2.0 * vr * vi)))
-    tot = 0.0
+            for l in range(nl):
+                vr = UR[m, i, l]
+                vi = UI[m, i, l]
+                # 2 Re(w u) + 2 Re(h u^2)
+                acc[i, l] += 2.0 * ((cr * vr - ci * vi)
+                                    + (H0[m, l] * (vr * vr - vi * vi)
+                                       - H1[m, l] * (2.0 * vr * vi)))
+    for l in range(nl):
+        tot[l] = 0.0
     for i in range(k):
-        if acc[i] < 0.0:       # round-off below an entry's accuracy
-            acc[i] = 0.0
-        tot += acc[i]
-    return tot
+        for l in range(nl):
+            v = max(acc[i, l], 0.0)    # round-off below an entry's accuracy
+            acc[i, l] = v
+            tot[l] += v
 
 
-def _top_py(p, top, gamma, d2, delta, lo, hi, t, coarse):  # pragma: no cover - compiled
-    """Iterate on the top root ``delta`` in ``(lo, hi)`` for the poles ``p``
-    (any order) of largest ``top`` and second largest ``top + d2``.
-
-    The top pole is kept exact, the others are modelled by one pole at the
-    second largest (value and slope matched). Stops when the step is at
-    round-off (state 0) or, with ``coarse > 0``, below ``coarse`` (state 1);
-    state 2: no convergence. Writes ``t_i = 1 / (delta - q_i)`` of the last
-    evaluation; returns ``(delta, upper, lo, hi, sum t_i^2, state)``, where
-    ``upper`` is an upper bound on the root within about ``coarse`` of it
-    (``delta`` itself in states 0 and 2).
-    """
-    k = p.shape[0]
-    eps4 = 4.0 * _EPS
-    S2 = 0.0
-    for it in range(_MAX_ITER):
-        S1 = 0.0
-        S2 = 0.0
+def _contour_one(E, k, gamma, zr, zi, wr, wi, UR, UI, H0, H1, acc, tot
+                 ):  # pragma: no cover - compiled
+    """:func:`_contour_lanes` for one row (lane 0), without the loops over
+    lanes (whose set-up costs more than one row's work): the same operations
+    in the same order, so the same bits (checked by the tests)."""
+    nm = zr.shape[0]
+    for i in range(k):
+        acc[i, 0] = _R0
+    for m in range(nm):
+        a = zr[m]
+        b = zi[m]
+        b2 = b * b
+        s0 = 0.0
+        s1 = 0.0
         for i in range(k):
-            ti = 1.0 / (delta - (p[i] - top))
-            t[i] = ti
-            S1 += ti
-            S2 += ti * ti
-        g = gamma * S1
-        if g == 1.0:
-            return delta, delta, lo, hi, S2, 0
-        if g > 1.0:
-            lo = delta
-        else:
-            hi = delta
-        inv = 1.0 / delta
-        w2 = delta - d2
-        dpsi = gamma * (S2 - inv * inv)
-        A = 1.0 - g + gamma * inv + dpsi * w2
-        B = A * d2 + gamma + dpsi * w2 * w2
-        C = gamma * d2
-        disc = math.sqrt(max(B * B - 4.0 * A * C, 0.0))
-        if B >= 0.0:
-            new = (B + disc) / (2.0 * A)
-        else:
-            new = 2.0 * C / (B - disc)
-        step = abs(new - delta)
-        # step at round-off (which may keep it at a few eps: then accept 64
-        # eps), tested before the bracket (the model may land one ulp outside)
-        if step <= (eps4 if it < _STALL else 64.0 * _EPS) * delta:
-            return delta, delta, lo, hi, S2, 0
-        if step <= coarse and (g < 1.0 or new > delta):
-            # the model's root, and an upper bound within about a step of the
-            # root: ``delta`` if it is above the root, else the model's root
-            # (above ``delta``, its error far below its step) plus the step
-            return new, (delta if g < 1.0 else new + step), lo, hi, S2, 1
-        if not (new > lo and new < hi):
-            # the model failed (far from the root): below the root, Newton's
-            # step on 1 / G (increasing and concave: it stays below the
-            # root), above it bisection
-            new = delta + g * (g - 1.0) / (gamma * S2) if g > 1.0 else 0.5 * (lo + hi)
-            if not (new > lo and new < hi):
-                new = 0.5 * (lo + hi)
-        delta = new
-    return delta, delta, lo, hi, S2, 2
+            dr = a - E[i, 0]
+            q = 1.0 / (dr * dr + b2)
+            vr = dr * q
+            vi = -b * q
+            UR[m, i, 0] = vr
+            UI[m, i, 0] = vi
+            s0 += vr
+            s1 += vi
+        cr = wr[m]
+        ci = wi[m]
+        dr = 1.0 - gamma * s0
+        di = -gamma * s1
+        q = gamma / (dr * dr + di * di)
+        gr = dr * q
+        gi = -di * q
+        H0[m, 0] = cr * gr - ci * gi
+        H1[m, 0] = cr * gi + ci * gr
+    for m in range(nm):
+        cr = wr[m]
+        ci = wi[m]
+        for i in range(k):
+            vr = UR[m, i, 0]
+            vi = UI[m, i, 0]
+            acc[i, 0] += 2.0 * ((cr * vr - ci * vi)
+                                + (H0[m, 0] * (vr * vr - vi * vi)
+                                   - H1[m, 0] * (2.0 * vr * vi)))
+    t = 0.0
+    for i in range(k):
+        v = max(acc[i, 0], 0.0)
+        acc[i, 0] = v
+        t += v
+    tot[0] = t
+
+
+def _top_lanes(nl, P, k, gamma, d2, delta, lo, hi, upper, state, S0, S1, S2, slack,
+               coarse):  # pragma: no cover - compiled
+    """The top root ``delta`` of the rows ``l < nl`` of a block, in lockstep.
+
+    Row ``l`` has the poles ``P[:k, l]`` relative to its top one, the second
+    largest at ``d2[l]``, the bracket ``(lo[l], hi[l])`` and the start
+    ``delta[l]``. The top pole is kept exact, the others are modelled by one
+    pole at the second largest (value and slope matched). Each of the others,
+    ``1 / (delta - q)``, lies below its model (their difference is
+    ``(d2 - q) x^2 / (a^2 (b - x)(a - x)) >= 0`` with ``a = delta0 - q``,
+    ``b = delta0 - d2`` and ``x = delta0 - delta``), so the secular function
+    lies above its model and the model's root is an upper bound on the root.
+    From a point above the root (``G < 1``), with ``x`` the step to the
+    model's root, the secular function is at most ``gamma x^2 S2 / (b - x)``
+    or ``gamma x^2 b (S2 - b S3) / (b - x)^2`` there (``S2``, ``S3`` the sums
+    of the squares and cubes of the other terms at the point; bounding
+    ``1 / (a - x)`` by ``1 / (b - x)`` or by ``b / (a (b - x))``), and its
+    slope is at least ``gamma (delta^-2 + S2)`` on the way down to the root:
+    the excess is at most their ratio. A row stops when the step is at round-off
+    (state 0; a few eps may persist: after ``_STALL`` iterations 64 eps is
+    accepted), when the model's root is proven within ``slack`` of the root,
+    or when the step is below ``coarse`` from above the root or moving up
+    (state 1); state 2: no convergence. Where the model's root leaves the
+    bracket (far from the root), Newton's step on ``1 / G`` replaces it below
+    the root (``1 / G`` is increasing and concave: the step stays below the
+    root), bisection above it.
+
+    Writes ``delta``, ``lo``, ``hi``, ``state`` and ``upper``, an upper
+    bound on the root: ``delta`` itself in states 0 and 2; in state 1 the
+    model's root proven within ``slack``, else ``delta`` before the last step
+    if it was above the root, or the model's root plus the step. Each row
+    goes through the same operations, in the same order, as alone (no
+    branches: a stopped row keeps its values while the others go on); the
+    secular path repeats this iteration for one row to round-off. ``S0``,
+    ``S1`` and ``S2`` (L,) are work arrays.
+    """
+    eps4 = 4.0 * _EPS
+    for l in range(nl):
+        state[l] = _ACTIVE
+    for it in range(_MAX_ITER):
+        for l in range(nl):
+            S0[l] = 0.0
+            S1[l] = 0.0
+            S2[l] = 0.0
+        for i in range(k):
+            for l in range(nl):
+                ti = 1.0 / (delta[l] - P[i, l])
+                t2 = ti * ti
+                S0[l] += ti
+                S1[l] += t2
+                S2[l] += t2 * ti
+        tol = eps4 if it < _STALL else 64.0 * _EPS
+        n_act = 0
+        for l in range(nl):
+            # one step, without branches (a stopped row keeps its values); the
+            # stop is tested before the bracket (the model may land one ulp outside)
+            dl = delta[l]
+            lo_l = lo[l]
+            hi_l = hi[l]
+            d2l = d2[l]
+            sq = S1[l]
+            g = gamma * S0[l]
+            right = g > 1.0
+            lo_n = dl if right else lo_l
+            hi_n = hi_l if right else dl
+            inv = 1.0 / dl
+            w2 = dl - d2l
+            dpsi = gamma * (sq - inv * inv)
+            A = 1.0 - g + gamma * inv + dpsi * w2
+            B = A * d2l + gamma + dpsi * w2 * w2
+            C = gamma * d2l
+            disc = math.sqrt(max(B * B - 4.0 * A * C, 0.0))
+            new = (B + disc) / (2.0 * A) if B >= 0.0 else 2.0 * C / (B - disc)
+            step = abs(new - dl)
+            at = g == 1.0
+            fin0 = at | (step <= tol * dl)
+            above = g < 1.0
+            # the model's root is proven within slack of the root (either
+            # bound of the docstring; multiplied out: no division)
+            sn = sq - inv * inv
+            nn = new * new
+            gap = new - d2l
+            x2 = step * step
+            slope = sn * nn + 1.0
+            proven = above & ((x2 * sn * nn <= slack * gap * slope)
+                              | (x2 * w2 * (sn - w2 * (S2[l] - inv * inv * inv)) * nn
+                                 <= slack * gap * gap * slope))
+            fin1 = proven | ((step <= coarse) & (above | (new > dl)))
+            mid = 0.5 * (lo_n + hi_n)
+            alt = dl + g * (g - 1.0) / (gamma * sq) if right else mid
+            alt = alt if (alt > lo_n) & (alt < hi_n) else mid
+            nxt = new if (new > lo_n) & (new < hi_n) else alt
+            act = state[l] == _ACTIVE
+            st = 0.0 if fin0 else (1.0 if fin1 else _ACTIVE)
+            up = dl if fin0 else (new if proven else (dl if above else new + step))
+            state[l] = st if act else state[l]
+            delta[l] = (dl if fin0 else (new if fin1 else nxt)) if act else dl
+            upper[l] = up if act else upper[l]
+            lo[l] = (lo_l if at else lo_n) if act else lo_l
+            hi[l] = (hi_l if at else hi_n) if act else hi_l
+            n_act += (st == _ACTIVE) & act
+        if n_act == 0:
+            return
+    for l in range(nl):
+        if state[l] == _ACTIVE:
+            state[l] = 2.0
+            upper[l] = delta[l]
 
 
 def _bounds_py(d2, gamma, k):  # pragma: no cover - compiled
@@ -224,272 +347,422 @@ def _bounds_py(d2, gamma, k):  # pragma: no cover - compiled
     return lo, hi
 
 
-# the names _rows calls; _compile rebinds them to the compiled versions
-_contour = _contour_py
-_top = _top_py
+# the names the compiled functions call; _compile rebinds them
+_contour = _contour_lanes
+_contour_single = _contour_one
 _bounds = _bounds_py
+_top_block = _top_lanes
 
 
-def _rows(s, gamma, resp, log_tr, status, zr, zi, wr, wi):  # pragma: no cover - compiled
+def _rows(s, gamma, resp, log_tr, status):  # pragma: no cover - compiled
     """Responsibilities of every row of ``s`` (rows with maximum 0), gamma > 0.
 
     Writes ``resp`` (N, K) and ``log_tr`` (N,); ``status[n]`` is 0 on
     success and 1 if some root did not converge or a result is not finite
     (the caller recomputes that row by another solver).
+
+    Rows flow through three queues: the candidates for the rational
+    approximation (their coarse top root is found in lockstep once
+    ``_LANES`` have gathered), the rows confirmed for it (run in lockstep
+    once ``_LANES`` have gathered) and the rows for the secular roots (one by
+    one, at once). The last blocks are run when the rows run out.
     """
     n, k = s.shape
-    order = np.empty(k, np.int64)
-    p = np.empty(k)
-    t = np.empty(k)
-    tmid = np.empty(k)
-    acc = np.empty(k)
-    ework = np.empty(k)
-    UR = np.empty((zr.shape[0], k))
-    UI = np.empty((zr.shape[0], k))
-    HS = np.empty((zr.shape[0], 2))
+    nm = _ZR.shape[0]
+    nlanes = max(1, min(n, _LANES))   # any width gives the same results
     eps4 = 4.0 * _EPS
-    for r in range(n):
-        status[r] = 0
-        if k == 1:
-            resp[r, 0] = 1.0
-            log_tr[r] = s[r, 0]
-            continue
-        # ---- the largest, second largest and smallest pole (any order)
-        # (without branches, as the order is random, and in two independent
-        # chains; max and min are exact, so the order of the updates is free)
-        top = s[r, 0]
-        sec = -math.inf
-        low = top
-        top2 = -math.inf
-        sec2 = -math.inf
-        low2 = math.inf
-        for i in range(1, k - 1, 2):
-            v = s[r, i]
-            sec = max(sec, min(top, v))
-            top = max(top, v)
-            low = min(low, v)
-            v = s[r, i + 1]
-            sec2 = max(sec2, min(top2, v))
-            top2 = max(top2, v)
-            low2 = min(low2, v)
-        if k % 2 == 0:
-            v = s[r, k - 1]
-            sec = max(sec, min(top, v))
-            top = max(top, v)
-            low = min(low, v)
-        sec = max(max(sec, sec2), min(top, top2))
-        top = max(top, top2)
-        low = min(low, low2)
-        # ---- top root, coarsely: delta = lambda - top in (0, gamma K]
-        d2 = sec - top
-        lo, hi = _bounds(d2, gamma, k)
-        # with another pole within gamma of the top (overlapping components)
-        # the root lies nearer the upper bound: start there
-        delta = hi if d2 >= -gamma else lo
-        # ---- the path: several eigenvalues that carry weight and no pole far
-        # below: the rational approximation of exp over the resolvent (its
-        # cost does not depend on them; its shift need only be an upper bound
-        # close to the top eigenvalue), in the poles' own order. Decided from
-        # a coarse top root, unless the lower bound already rules it out.
-        n_near = 0
-        cut = top + (lo - _NEGLIGIBLE)
-        for i in range(k):
-            n_near += s[r, i] >= cut
-        contour = ((n_near >= _CONTOUR_MIN or (n_near == 2 and k <= _CONTOUR_SMALL_K))
-                   and low - top >= lo - _CONTOUR_WINDOW)
-        if contour:
-            row = s[r]
-            delta, upper, lo, hi, S2, state = _top(row, top, gamma, d2, delta, lo, hi, t, _COARSE)
-            n_near = 0
-            cut = top + (delta - _NEGLIGIBLE)
-            for i in range(k):
-                n_near += row[i] >= cut
-            contour = (state != 2
-                       and (n_near >= _CONTOUR_MIN or (n_near == 2 and k <= _CONTOUR_SMALL_K))
-                       and low - top >= upper - _CONTOUR_WINDOW)
-        if contour:
-            delta = upper
-            for i in range(k):
-                ework[i] = (s[r, i] - top) - delta
-            trace = _contour(ework, gamma, zr, zi, wr, wi, UR, UI, HS, acc)
-            inv_tr = 1.0 / trace
-            for i in range(k):
-                resp[r, i] = acc[i] * inv_tr
-            log_tr[r] = top + (delta - gamma) + math.log(trace)
-            if not math.isfinite(log_tr[r]):   # the trace sums every entry
-                status[r] = 1
-            continue
-        # ---- otherwise the roots, on the sorted poles (insertion sort of the
-        # indices: K is small)
-        for i in range(k):
-            v = s[r, i]
-            j = i - 1
-            while j >= 0 and p[j] > v:
-                p[j + 1] = p[j]
-                order[j + 1] = order[j]
-                j -= 1
-            p[j + 1] = v
-            order[j + 1] = i
-        # ---- push exactly tied poles apart (top pole fixed)
-        for j in range(k - 2, -1, -1):
-            lim = p[j + 1] - _MIN_GAP * max(1.0, abs(p[j + 1]))
-            if p[j] > lim:
-                p[j] = lim
-        # ---- the top root to round-off (from the coarse one, if computed)
-        if p[k - 2] - top != d2:          # a tie pushed apart: new bounds
-            d2 = p[k - 2] - top
-            lo, hi = _bounds(d2, gamma, k)
-            if not (delta > lo and delta < hi):
-                delta = hi if d2 >= -gamma else lo
-        delta, upper, lo, hi, S2, state = _top(p, top, gamma, d2, delta, lo, hi, t, 0.0)
-        if state != 0:
-            status[r] = 1
-        for i in range(k):
-            ti = t[i]
-            acc[i] = ti * ti / S2
-        trace = 1.0
-        # ---- interior roots, from the top gap down, while they carry weight
-        for j in range(k - 2, -1, -1):
-            a = p[j]
-            b = p[j + 1]
-            if b - top < delta - _NEGLIGIBLE:
-                break
-            half = 0.5 * (b - a)
-            mid = a + half
-            # the secular function at the middle of the gap: which end is nearer
-            f1 = 0.0
-            f2 = 0.0
-            d1 = 0.0
-            e2 = 0.0
-            for i in range(j + 1):
-                ti = 1.0 / (p[i] - mid)
-                tmid[i] = ti
-                f1 += ti
-                d1 += ti * ti
-            for i in range(j + 1, k):
-                ti = 1.0 / (p[i] - mid)
-                tmid[i] = ti
-                f2 += ti
-                e2 += ti * ti
-            f = 1.0 + gamma * (f1 + f2)
-            upper = f < 0.0               # root in the upper half: origin b
-            if not upper and mid - top < delta - _NEGLIGIBLE:
-                continue                  # root below the middle: weight < e^-37
-            org = b if upper else a
-            sg = -1.0 if upper else 1.0
-            gap = b - a
-            # frame of the origin: root x = sg * y, y in (0, gap)
-            y = half
-            # a root of weight w needs relative accuracy 1e-17 / (w (y + 2)) only,
-            # and w is at most exp(b - top - delta)
-            tol_w = math.exp(min(_LOG_1E17 - (b - top - delta), 0.0))
-            blo = 0.0                     # bracket on y
-            bhi = gap
-            psi1 = gamma * f1
-            psi2 = gamma * f2
-            dpsi1 = gamma * d1
-            dpsi2 = gamma * e2
-            for i in range(k):
-                t[i] = tmid[i]
-            conv = False
-            dropped = False
-            for it in range(_MAX_ITER):
-                if it:
-                    x = sg * y
-                    f1 = 0.0
-                    f2 = 0.0
-                    d1 = 0.0
-                    e2 = 0.0
-                    for i in range(j + 1):
-                        ti = 1.0 / ((p[i] - org) - x)
-                        t[i] = ti
-                        f1 += ti
-                        d1 += ti * ti
-                    for i in range(j + 1, k):
-                        ti = 1.0 / ((p[i] - org) - x)
-                        t[i] = ti
-                        f2 += ti
-                        e2 += ti * ti
-                    psi1 = gamma * f1
-                    psi2 = gamma * f2
-                    dpsi1 = gamma * d1
-                    dpsi2 = gamma * e2
-                    f = 1.0 + psi1 + psi2
-                    # f increases with x: in the y frame it increases iff sg > 0
-                    if (f < 0.0) == (sg > 0.0):
-                        blo = y
-                    else:
-                        bhi = y
-                    if f == 0.0:
-                        conv = True
-                        break
-                    # weight proven below e^-37 (root below a + bhi or b - blo): drop it
-                    if (a + bhi if sg > 0.0 else b - blo) - top < delta - _NEGLIGIBLE:
-                        dropped = True
-                        break
-                x = sg * y
-                u = (a - org) - x             # signed distances to the gap's ends
-                w = (b - org) - x
-                c = 1.0 + (psi1 - dpsi1 * u) + (psi2 - dpsi2 * w)
-                b1 = dpsi1 * u * u
-                b2 = dpsi2 * w * w
-                if sg > 0.0:
-                    cc = c
-                    bb1 = b1
-                    bb2 = b2
-                else:
-                    cc = -c
-                    bb1 = b2
-                    bb2 = b1
-                Bq = cc * gap + bb1 + bb2
-                Cq = bb1 * gap
-                disc = math.sqrt(max(Bq * Bq - 4.0 * cc * Cq, 0.0))
-                if Bq >= 0.0:
-                    new = 2.0 * Cq / (Bq + disc)
-                elif cc != 0.0:
-                    new = (Bq - disc) / (2.0 * cc)
-                else:
-                    new = -1.0
-                # converged (tested before the bracket: the model may land one
-                # ulp outside it), or the bracket is at round-off
-                step = abs(new - y)
-                if it and (step <= (eps4 if it < _STALL else 64.0 * _EPS) * y
-                           or (step <= 0.01 * y and step * (y + 2.0) <= tol_w * y)):
-                    conv = True
-                    break
-                if bhi - blo <= eps4 * bhi:
-                    conv = True
-                    break
-                if not (new > blo and new < bhi):
-                    new = 0.5 * (blo + bhi)
-                y = new
-            if dropped:
+    # the work arrays, as views of a few buffers (few allocations and no
+    # reshapes: this matters for a single row)
+    ints = np.empty(k + 4 * nlanes + 1, np.int64)
+    order = ints[:k]
+    c_row = ints[k:k + nlanes]                       # queue 1: the candidates
+    r_row = ints[k + nlanes:k + 3 * nlanes]          # queue 2: the rational approximation
+    q_row = ints[k + 3 * nlanes:]                    # queue 3: the secular roots
+    vec = np.empty((4, k))
+    p = vec[0]
+    t = vec[1]
+    tmid = vec[2]
+    acc = vec[3]
+    # rows of nlanes: queue 1 (the candidates, their poles relative to the top
+    # one and top roots), then the work arrays of queue 2
+    F = np.empty((12 + 2 * k + 2 * nm, nlanes))
+    c_top = F[0]
+    c_low = F[1]
+    c_d2 = F[2]
+    c_lo = F[3]
+    c_hi = F[4]
+    c_delta = F[5]
+    c_upper = F[6]
+    c_state = F[7]
+    r_trace = F[8]
+    L0 = F[9]
+    L1 = F[10]
+    L2 = F[11]
+    c_pole = F[12:12 + k]
+    r_diag = F[12 + k:12 + 2 * k]
+    H0 = F[12 + 2 * k:12 + 2 * k + nm]
+    H1 = F[12 + 2 * k + nm:]
+    UU = np.empty((2 * nm, k, nlanes))
+    UR = UU[:nm]
+    UI = UU[nm:]
+    # queue 2: the rows for the rational approximation (up to 2 nlanes - 1 at
+    # a time) and their poles relative to the shift
+    R = np.empty((2 + k, 2 * nlanes))
+    r_top = R[0]
+    r_shift = R[1]
+    r_pole = R[2:]
+    # queue 3: the rows for the secular roots (up to nlanes + 1 at a time)
+    Q = np.empty((5, nlanes + 1))
+    q_top = Q[0]
+    q_d2 = Q[1]
+    q_delta = Q[2]
+    q_lo = Q[3]
+    q_hi = Q[4]
+    n1 = 0
+    n2 = 0
+    n3 = 0
+    for r in range(n + 1):
+        if r < n:
+            status[r] = 0
+            if k == 1:
+                resp[r, 0] = 1.0
+                log_tr[r] = s[r, 0]
                 continue
-            if not conv:
-                status[r] = 1
-            x = sg * y
-            wgt = math.exp((org - top) + x - delta)
-            S2 = 0.0
+            # ---- the largest, second largest and smallest pole (any order)
+            # (without branches, as the order is random, and in two independent
+            # chains; max and min are exact, so the order of the updates is free)
+            top = s[r, 0]
+            sec = -math.inf
+            low = top
+            top2 = -math.inf
+            sec2 = -math.inf
+            low2 = math.inf
+            for i in range(1, k - 1, 2):
+                v = s[r, i]
+                sec = max(sec, min(top, v))
+                top = max(top, v)
+                low = min(low, v)
+                v = s[r, i + 1]
+                sec2 = max(sec2, min(top2, v))
+                top2 = max(top2, v)
+                low2 = min(low2, v)
+            if k % 2 == 0:
+                v = s[r, k - 1]
+                sec = max(sec, min(top, v))
+                top = max(top, v)
+                low = min(low, v)
+            sec = max(max(sec, sec2), min(top, top2))
+            top = max(top, top2)
+            low = min(low, low2)
+            # ---- top root, coarsely: delta = lambda - top in (0, gamma K]
+            d2 = sec - top
+            lo, hi = _bounds(d2, gamma, k)
+            # with another pole within gamma of the top (overlapping components)
+            # the root lies nearer the upper bound: start there
+            delta = hi if d2 >= -gamma else lo
+            # ---- the path: several eigenvalues that carry weight and no pole far
+            # below: the rational approximation of exp over the resolvent (its
+            # cost does not depend on them; its shift need only be an upper bound
+            # close to the top eigenvalue), in the poles' own order. Decided from
+            # a coarse top root (queue 1), unless the lower bound already rules
+            # it out.
+            n_near = 0
+            cut = top + (lo - _NEGLIGIBLE)
             for i in range(k):
-                S2 += t[i] * t[i]
-            cst = wgt / S2
+                n_near += s[r, i] >= cut
+            if ((n_near >= _CONTOUR_MIN or (n_near == 2 and k <= _CONTOUR_SMALL_K))
+                    and low - top >= lo - _CONTOUR_WINDOW):
+                c_row[n1] = r
+                c_top[n1] = top
+                c_low[n1] = low
+                c_d2[n1] = d2
+                c_lo[n1] = lo
+                c_hi[n1] = hi
+                c_delta[n1] = hi    # from above: the model's root is then proven close
+                for i in range(k):
+                    c_pole[i, n1] = s[r, i] - top
+                n1 += 1
+            else:
+                q_row[n3] = r
+                q_top[n3] = top
+                q_d2[n3] = d2
+                q_delta[n3] = delta
+                q_lo[n3] = lo
+                q_hi[n3] = hi
+                n3 += 1
+        # ---- queue 1: the coarse top roots, then the path of each row
+        if n1 == nlanes or (r == n and n1 > 0):
+            _top_block(n1, c_pole, k, gamma, c_d2, c_delta, c_lo, c_hi, c_upper, c_state,
+                       L0, L1, L2, _SLACK, _COARSE)
+            for j in range(n1):
+                rj = c_row[j]
+                top = c_top[j]
+                n_near = 0
+                cut = top + (c_delta[j] - _NEGLIGIBLE)
+                for i in range(k):
+                    n_near += s[rj, i] >= cut
+                if (c_state[j] != 2.0
+                        and (n_near >= _CONTOUR_MIN or (n_near == 2 and k <= _CONTOUR_SMALL_K))
+                        and c_low[j] - top >= c_upper[j] - _CONTOUR_WINDOW):
+                    r_row[n2] = rj
+                    r_top[n2] = top
+                    r_shift[n2] = c_upper[j]
+                    for i in range(k):
+                        r_pole[i, n2] = c_pole[i, j] - c_upper[j]
+                    n2 += 1
+                else:
+                    q_row[n3] = rj
+                    q_top[n3] = top
+                    q_d2[n3] = c_d2[j]
+                    q_delta[n3] = c_delta[j]
+                    q_lo[n3] = c_lo[j]
+                    q_hi[n3] = c_hi[j]
+                    n3 += 1
+            n1 = 0
+        # ---- queue 2: the rational approximation, _LANES rows at a time
+        while n2 >= nlanes or (r == n and n2 > 0):
+            nl = min(n2, nlanes)
+            if nl > 1:
+                _contour(nl, r_pole, k, gamma, _ZR, _ZI, _WR, _WI, UR, UI, H0, H1, L0, L1,
+                         r_diag, r_trace)
+            else:
+                _contour_single(r_pole, k, gamma, _ZR, _ZI, _WR, _WI, UR, UI, H0, H1, r_diag,
+                                r_trace)
+            for j in range(nl):
+                rj = r_row[j]
+                trace = r_trace[j]
+                inv_tr = 1.0 / trace
+                for i in range(k):
+                    resp[rj, i] = r_diag[i, j] * inv_tr
+                log_tr[rj] = r_top[j] + (r_shift[j] - gamma) + math.log(trace)
+                if not math.isfinite(log_tr[rj]):   # the trace sums every entry
+                    status[rj] = 1
+            for j in range(nl, n2):               # the rest waits for the next block
+                r_row[j - nl] = r_row[j]
+                r_top[j - nl] = r_top[j]
+                r_shift[j - nl] = r_shift[j]
+                for i in range(k):
+                    r_pole[i, j - nl] = r_pole[i, j]
+            n2 -= nl
+        # ---- queue 3: the secular roots
+        for jq in range(n3):
+            rq = q_row[jq]
+            top = q_top[jq]
+            d2 = q_d2[jq]
+            delta = q_delta[jq]
+            lo = q_lo[jq]
+            hi = q_hi[jq]
+            # ---- otherwise the roots, on the sorted poles (insertion sort of the
+            # indices: K is small)
+            for i in range(k):
+                v = s[rq, i]
+                j = i - 1
+                while j >= 0 and p[j] > v:
+                    p[j + 1] = p[j]
+                    order[j + 1] = order[j]
+                    j -= 1
+                p[j + 1] = v
+                order[j + 1] = i
+            # ---- push exactly tied poles apart (top pole fixed)
+            for j in range(k - 2, -1, -1):
+                lim = p[j + 1] - _MIN_GAP * max(1.0, abs(p[j + 1]))
+                if p[j] > lim:
+                    p[j] = lim
+            # ---- the top root to round-off (from the coarse one, if computed)
+            if p[k - 2] - top != d2:          # a tie pushed apart: new bounds
+                d2 = p[k - 2] - top
+                lo, hi = _bounds(d2, gamma, k)
+                if not (delta > lo and delta < hi):
+                    delta = hi if d2 >= -gamma else lo
+            # (the iteration of _top_lanes for this row, stopped at round-off
+            # only; written out: a call would count references to its arrays
+            # at every row)
+            state = 2
+            S2 = 0.0
+            for it in range(_MAX_ITER):
+                f1 = 0.0
+                S2 = 0.0
+                for i in range(k):
+                    ti = 1.0 / (delta - (p[i] - top))
+                    t[i] = ti
+                    f1 += ti
+                    S2 += ti * ti
+                g = gamma * f1
+                if g == 1.0:
+                    state = 0
+                    break
+                if g > 1.0:
+                    lo = delta
+                else:
+                    hi = delta
+                inv = 1.0 / delta
+                w2 = delta - d2
+                dpsi = gamma * (S2 - inv * inv)
+                A = 1.0 - g + gamma * inv + dpsi * w2
+                B = A * d2 + gamma + dpsi * w2 * w2
+                C = gamma * d2
+                disc = math.sqrt(max(B * B - 4.0 * A * C, 0.0))
+                if B >= 0.0:
+                    new = (B + disc) / (2.0 * A)
+                else:
+                    new = 2.0 * C / (B - disc)
+                step = abs(new - delta)
+                if step <= (eps4 if it < _STALL else 64.0 * _EPS) * delta:
+                    state = 0
+                    break
+                if not (new > lo and new < hi):
+                    new = delta + g * (g - 1.0) / (gamma * S2) if g > 1.0 else 0.5 * (lo + hi)
+                    if not (new > lo and new < hi):
+                        new = 0.5 * (lo + hi)
+                delta = new
+            if state != 0:
+                status[rq] = 1
             for i in range(k):
                 ti = t[i]
-                acc[i] += cst * ti * ti
-            trace += wgt
-        inv_tr = 1.0 / trace
-        tot = 0.0
-        for i in range(k):
-            v = acc[i] * inv_tr
-            resp[r, order[i]] = v
-            tot += v
-        log_tr[r] = top + (delta - gamma) + math.log(trace)
-        if not math.isfinite(log_tr[r] + tot):
-            status[r] = 1
+                acc[i] = ti * ti / S2
+            trace = 1.0
+            # ---- interior roots, from the top gap down, while they carry weight
+            for j in range(k - 2, -1, -1):
+                a = p[j]
+                b = p[j + 1]
+                if b - top < delta - _NEGLIGIBLE:
+                    break
+                half = 0.5 * (b - a)
+                mid = a + half
+                # the secular function at the middle of the gap: which end is nearer
+                f1 = 0.0
+                f2 = 0.0
+                d1 = 0.0
+                e2 = 0.0
+                for i in range(j + 1):
+                    ti = 1.0 / (p[i] - mid)
+                    tmid[i] = ti
+                    f1 += ti
+                    d1 += ti * ti
+                for i in range(j + 1, k):
+                    ti = 1.0 / (p[i] - mid)
+                    tmid[i] = ti
+                    f2 += ti
+                    e2 += ti * ti
+                f = 1.0 + gamma * (f1 + f2)
+                upper = f < 0.0               # root in the upper half: origin b
+                if not upper and mid - top < delta - _NEGLIGIBLE:
+                    continue                  # root below the middle: weight < e^-37
+                org = b if upper else a
+                sg = -1.0 if upper else 1.0
+                gap = b - a
+                # frame of the origin: root x = sg * y, y in (0, gap)
+                y = half
+                # a root of weight w needs relative accuracy 1e-17 / (w (y + 2)) only,
+                # and w is at most exp(b - top - delta)
+                tol_w = math.exp(min(_LOG_1E17 - (b - top - delta), 0.0))
+                blo = 0.0                     # bracket on y
+                bhi = gap
+                psi1 = gamma * f1
+                psi2 = gamma * f2
+                dpsi1 = gamma * d1
+                dpsi2 = gamma * e2
+                for i in range(k):
+                    t[i] = tmid[i]
+                conv = False
+                dropped = False
+                for it in range(_MAX_ITER):
+                    if it:
+                        x = sg * y
+                        f1 = 0.0
+                        f2 = 0.0
+                        d1 = 0.0
+                        e2 = 0.0
+                        for i in range(j + 1):
+                            ti = 1.0 / ((p[i] - org) - x)
+                            t[i] = ti
+                            f1 += ti
+                            d1 += ti * ti
+                        for i in range(j + 1, k):
+                            ti = 1.0 / ((p[i] - org) - x)
+                            t[i] = ti
+                            f2 += ti
+                            e2 += ti * ti
+                        psi1 = gamma * f1
+                        psi2 = gamma * f2
+                        dpsi1 = gamma * d1
+                        dpsi2 = gamma * e2
+                        f = 1.0 + psi1 + psi2
+                        # f increases with x: in the y frame it increases iff sg > 0
+                        if (f < 0.0) == (sg > 0.0):
+                            blo = y
+                        else:
+                            bhi = y
+                        if f == 0.0:
+                            conv = True
+                            break
+                        # weight proven below e^-37 (root below a + bhi or b - blo): drop it
+                        if (a + bhi if sg > 0.0 else b - blo) - top < delta - _NEGLIGIBLE:
+                            dropped = True
+                            break
+                    x = sg * y
+                    u = (a - org) - x             # signed distances to the gap's ends
+                    w = (b - org) - x
+                    c = 1.0 + (psi1 - dpsi1 * u) + (psi2 - dpsi2 * w)
+                    b1 = dpsi1 * u * u
+                    b2 = dpsi2 * w * w
+                    if sg > 0.0:
+                        cc = c
+                        bb1 = b1
+                        bb2 = b2
+                    else:
+                        cc = -c
+                        bb1 = b2
+                        bb2 = b1
+                    Bq = cc * gap + bb1 + bb2
+                    Cq = bb1 * gap
+                    disc = math.sqrt(max(Bq * Bq - 4.0 * cc * Cq, 0.0))
+                    if Bq >= 0.0:
+                        new = 2.0 * Cq / (Bq + disc)
+                    elif cc != 0.0:
+                        new = (Bq - disc) / (2.0 * cc)
+                    else:
+                        new = -1.0
+                    # converged (tested before the bracket: the model may land one
+                    # ulp outside it), or the bracket is at round-off
+                    step = abs(new - y)
+                    if it and (step <= (eps4 if it < _STALL else 64.0 * _EPS) * y
+                               or (step <= 0.01 * y and step * (y + 2.0) <= tol_w * y)):
+                        conv = True
+                        break
+                    if bhi - blo <= eps4 * bhi:
+                        conv = True
+                        break
+                    if not (new > blo and new < bhi):
+                        new = 0.5 * (blo + bhi)
+                    y = new
+                if dropped:
+                    continue
+                if not conv:
+                    status[rq] = 1
+                x = sg * y
+                wgt = math.exp((org - top) + x - delta)
+                S2 = 0.0
+                for i in range(k):
+                    S2 += t[i] * t[i]
+                cst = wgt / S2
+                for i in range(k):
+                    ti = t[i]
+                    acc[i] += cst * ti * ti
+                trace += wgt
+            inv_tr = 1.0 / trace
+            tot = 0.0
+            for i in range(k):
+                v = acc[i] * inv_tr
+                resp[rq, order[i]] = v
+                tot += v
+            log_tr[rq] = top + (delta - gamma) + math.log(trace)
+            if not math.isfinite(log_tr[rq] + tot):
+                status[rq] = 1
+        n3 = 0
 
 
-_SIGNATURE = ("void(float64[:, :], float64, float64[:, ::1], float64[::1], int8[::1], "
-              "float64[::1], float64[::1], float64[::1], float64[::1])")
+_SIGNATURE = "void(float64[:, :], float64, float64[:, ::1], float64[::1], int8[::1])"
 _COMPILED = None
 _TRIED = False
 
@@ -512,6 +785,8 @@ _WEIGHT_IM = (-0.00014361899183944104, 0.01718573309756302, -0.33520462134607076
               1.321111993978937, 5.808217783455156, -45.64453414654393, 102.14998518842788)
 _R0 = 4.221626439268947e-14
 _NODES = tuple(np.array(v) for v in (_POLE_RE, _POLE_IM, _WEIGHT_RE, _WEIGHT_IM))
+# compiled into _rows as constants (passing arrays costs ~0.3 us each per call)
+_ZR, _ZI, _WR, _WI = _NODES
 
 
 def _compile(cache: bool = True):
@@ -523,9 +798,12 @@ def _compile(cache: bool = True):
     def build(on_disk):
         opts = {"cache": on_disk, "nogil": True, "error_model": "numpy"}
         g = globals()                  # the helpers _rows calls, resolved as globals
-        g["_contour"] = numba.njit(fastmath={"reassoc", "contract"}, **opts)(_contour_py)
-        g["_top"] = numba.njit(inline="always", **opts)(_top_py)
+        # no fastmath: every row must round as it would alone (see the
+        # module docstring), and vectorising across rows needs no licence
+        g["_contour"] = numba.njit(inline="always", **opts)(_contour_lanes)
+        g["_contour_single"] = numba.njit(inline="always", **opts)(_contour_one)
         g["_bounds"] = numba.njit(inline="always", **opts)(_bounds_py)
+        g["_top_block"] = numba.njit(inline="always", **opts)(_top_lanes)
         return numba.njit(_SIGNATURE, **opts)(_rows)
 
     if cache:
@@ -559,5 +837,5 @@ def responsibilities(s: np.ndarray, gamma: float):
     resp = np.empty((n, k))
     log_tr = np.empty(n)
     status = np.empty(n, np.int8)
-    fn(s, float(gamma), resp, log_tr, status, *_NODES)
+    fn(s, float(gamma), resp, log_tr, status)
     return resp, log_tr, status != 0

@@ -164,7 +164,7 @@ def one_point_weights(lp: np.ndarray, gamma: float) -> np.ndarray:
             resp = np.empty((1, k))
             lt = np.empty(1)
             status = np.zeros(1, np.int8)
-            fn(s, gamma, resp, lt, status, *_kernel._NODES)
+            fn(s, gamma, resp, lt, status)
             if status[0] == 0 and math.isfinite(lt[0]):
                 return resp[0]
     h = _one_point_weights(lp, gamma)

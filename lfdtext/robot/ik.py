@@ -165,7 +165,6 @@ def inverse_kinematics(
     model, data = arm.model, arm.data
     lam2 = damping * damping
     n_rows = 3 + (3 if (Rt is not None or Zt is not None) else 0)
-    eye_rows = np.eye(n_rows)
     eye_q = np.eye(nq)
     LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     use_null = Qp is not None and posture_gain > 0

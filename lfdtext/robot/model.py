@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from lfdtext.datasets import iiwa_model_dir, iiwa_urdf_path
-from lfdtext.validation import (check_array, check_float, check_per_joint, check_random_state,
+from lfdtext.validation import (check_float, check_per_joint, check_random_state,
                                 check_rows)
 
 __all__ = ["Arm", "iiwa", "DEFAULT_COULOMB", "FLANGE_FRAME", "TOOL_FRAME"]

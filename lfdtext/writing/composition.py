@@ -10,7 +10,8 @@ pieces' DMPs overlapping across the corners (:func:`compose_stroke`, built on
 :mod:`lfdtext.writing.compound`). With compound strokes, each stroke or piece
 is written by the primitive of its context, the type and how much it bends
 (:meth:`~lfdtext.writing.strokes.StrokeLibrary.primitive_for_stroke`), where
-the library has one. The paper
+the library has one, bent to the stroke's own bend where the two differ
+(:meth:`~lfdtext.writing.strokes.StrokeLibrary.bent_primitive`). The paper
 also reuses whole components: 台's upper part is 去's lower part and its
 lower part is 四's outer part, moved and resized (:func:`compose_from_parts`).
 :func:`stroke_distance` compares a generated stroke with the reference median.
@@ -28,10 +29,10 @@ from lfdtext.validation import check_array, check_float
 from lfdtext.align import resample_arclength
 from lfdtext.align import arclength
 from lfdtext.writing.compound import HOOK, StrokePieces, sequence_dmps, split_stroke
-from lfdtext.writing.strokes import (StrokeLibrary, classify_stroke,
-                                     stroke_extent)
+from lfdtext.writing.strokes import (StrokeLibrary, StrokePrimitive, classify_stroke,
+                                     stroke_bend)
 
-__all__ = ["COMPONENT_REUSE", "GeneratedCharacter", "compose_character", "compose_stroke",
+__all__ = ["BEND_WARP_MIN", "COMPONENT_REUSE", "GeneratedCharacter", "compose_character", "compose_stroke",
            "piece_primitives", "split_for_writing",
            "component_parts", "compose_from_parts", "stroke_distance", "character_distance"]
 
@@ -115,7 +116,12 @@ def compose_stroke(median: np.ndarray, library: StrokeLibrary, *, overlap: float
     The median is cut at its corners (:func:`split_for_writing`). A stroke
     without corners is the primitive of its context (type and bend,
     :meth:`~lfdtext.writing.strokes.StrokeLibrary.primitive_for_stroke`)
-    generalised to its start and goal. Otherwise each piece is written by
+    generalised to its start and goal, after bending it to the stroke's own
+    bend if the two differ by at least :data:`BEND_WARP_MIN` (a bin spans a
+    range of bends, and an untaught bin falls back on a less bent one;
+    :meth:`~lfdtext.writing.strokes.StrokeLibrary.bent_primitive`; only the
+    bend, one number, is taken from the target, never its points), and so
+    is a piece's. Otherwise each piece is written by
     the DMP of its own context (:func:`classify_stroke` of the piece, or of its chord if
     that gives a turning type, since a piece runs from corner to corner; a
     final hook by the library's hook primitive), from its start corner to its end corner, in a
@@ -152,11 +158,40 @@ def compose_stroke(median: np.ndarray, library: StrokeLibrary, *, overlap: float
     m = check_array(median, "median", ndim=2, n_columns=2, min_rows=2)
     sp = split_for_writing(m)
     if len(sp.pieces) == 1:
-        prim = library.primitive_for_stroke(m)
+        prim = _piece_primitive(m, library, classify_stroke(m))
         return prim.generate(m[0], m[-1]), [prim.kind]
     prims, W, T = piece_primitives(sp, library, dt=dt)
     seq = sequence_dmps([p.dmp for p in prims], W, T, overlap=overlap, dt=dt)
     return seq.y, [p.kind for p in prims]
+
+
+#: Smallest difference of bends (:func:`~lfdtext.writing.strokes.stroke_bend`, in chords) between
+#: a stroke or piece and the primitive found for it, for which :func:`compose_stroke` bends the
+#: primitive (:meth:`~lfdtext.writing.strokes.StrokeLibrary.bent_primitive`); half the width of
+#: the straight bend bin (:data:`~lfdtext.writing.strokes.BEND_EDGES`).
+BEND_WARP_MIN = 0.03
+
+
+def _piece_primitive(piece: np.ndarray, library: StrokeLibrary, kind: str | None = None
+                     ) -> StrokePrimitive:
+    """The primitive that writes a stroke or a piece (not a hook) with compound strokes.
+
+    The primitive of the piece's context
+    (:meth:`~lfdtext.writing.strokes.StrokeLibrary.primitive_for_stroke`:
+    its own bend bin's, else a less bent bin's, else the type's), bent to the
+    piece's bend (:meth:`~lfdtext.writing.strokes.StrokeLibrary.bent_primitive`)
+    if the two bends differ by at least :data:`BEND_WARP_MIN`. A library
+    without context primitives, or a closed piece, gets the plain lookup.
+    """
+    kind = _piece_kind(piece) if kind is None else kind
+    prim = library.primitive_for_stroke(piece, kind)
+    contexts = getattr(library, "contexts_", {})
+    if not contexts or not np.any(piece[-1] != piece[0]):
+        return prim
+    target = stroke_bend(piece)
+    if abs(target - stroke_bend(prim.path)) < BEND_WARP_MIN:
+        return prim
+    return library.bent_primitive(prim, target)
 
 
 def piece_primitives(pieces: StrokePieces, library: StrokeLibrary, *, dt: float = 0.005
@@ -177,7 +212,9 @@ def piece_primitives(pieces: StrokePieces, library: StrokeLibrary, *, dt: float 
     primitives : list of StrokePrimitive
         One per piece: the hook primitive for a final hook (if the library
         has one), else the primitive of the piece's context (simple type and
-        bend, :meth:`~lfdtext.writing.strokes.StrokeLibrary.primitive_for_stroke`).
+        bend, :meth:`~lfdtext.writing.strokes.StrokeLibrary.primitive_for_stroke`),
+        bent to the piece's bend (:meth:`~lfdtext.writing.strokes.StrokeLibrary.bent_primitive`)
+        if the bends differ by at least :data:`BEND_WARP_MIN`.
     waypoints : ndarray of shape (n_pieces + 1, 2)
         The stroke's start, its corners and its end.
     durations : ndarray of shape (n_pieces,)
@@ -193,7 +230,7 @@ def piece_primitives(pieces: StrokePieces, library: StrokeLibrary, *, dt: float 
         if last_hook and getattr(library, "hook_", None) is not None:
             prims.append(library.primitive_for(HOOK))
         else:
-            prims.append(library.primitive_for_stroke(piece, _piece_kind(piece)))
+            prims.append(_piece_primitive(piece, library))
     W = np.vstack([p[0] for p in pieces.pieces] + [pieces.pieces[-1][-1]])
     chords = np.linalg.norm(np.diff(W, axis=0), axis=1)
     T = np.array([p.t[-1] * np.sqrt(max(c, 1e-9) / p.chord) for p, c in zip(prims, chords)])

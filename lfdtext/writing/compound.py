@@ -25,7 +25,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from lfdtext.align import arclength
-from lfdtext.dmp import DMP, _exact_step_maps
+from lfdtext.dmp import DMP, _exact_step_maps, integrate_states
 from lfdtext.validation import check_array, check_float
 
 __all__ = ["HOOK", "turning_angles", "find_corners", "is_hook", "split_stroke", "StrokePieces",
@@ -340,14 +340,9 @@ def _rollout_states(dmp: DMP, start: np.ndarray, goal: np.ndarray, tau: float, d
     t_mid = np.arange(n - 1) * dt + 0.5 * dt
     S = dmp._scale_matrix(dmp.goal_ - dmp.start_, goal - start)
     f = dmp._forcing_ref(t_mid, tau) @ S.T
-    e, z = start - goal, np.zeros_like(start)
-    Y = np.empty((n, start.size))
-    V = np.empty((n, start.size))
-    Y[0], V[0] = start, 0.0
-    for k in range(n - 1):
-        e, z = (Ad[0, 0] * e + Ad[0, 1] * z + Bd[0] * f[k],
-                Ad[1, 0] * e + Ad[1, 1] * z + Bd[1] * f[k])
-        Y[k + 1], V[k + 1] = goal + e, z / tau
+    e, z = integrate_states(Ad, Bd, start - goal, f)
+    Y, V = goal + e, z / tau
+    Y[0] = start
     return Y, V
 
 

@@ -24,7 +24,8 @@ from its chord over the chord's length. A context with at least
 as the type's is from those repeats only;
 :meth:`StrokeLibrary.primitive_for_stroke` picks the primitive of a target
 stroke's context, else of the nearest taught bin towards the straight one,
-else the type's.
+else the type's, and :meth:`StrokeLibrary.bent_primitive` bends a primitive
+to a target's bend (the writer does so where the two differ).
 """
 from __future__ import annotations
 
@@ -39,7 +40,7 @@ from lfdtext.base import BaseEstimator, check_is_fitted
 from lfdtext.dmp import DMP, similarity_matrix
 from lfdtext.gmr import GMR
 from lfdtext.persistence import json_safe_params, load_model, save_model
-from lfdtext.validation import check_array, check_int, check_random_state
+from lfdtext.validation import check_array, check_float, check_int, check_random_state
 from lfdtext.writing.compound import HOOK, split_stroke
 
 __all__ = [
@@ -507,6 +508,77 @@ class StrokeLibrary(BaseEstimator):
                 if prim is not None:
                     return prim
         return self.primitive_for(kind)
+
+    def bent_primitive(self, prim: StrokePrimitive, bend: float) -> StrokePrimitive:
+        """``prim`` with its path bent to the signed bend ``bend`` (:func:`stroke_bend`).
+
+        The primitive's mean path ``p(u)`` (in its own frame, the chord ``c``
+        along +x) gains a chord-normal offset shaped as a half sine along its
+        arclength fraction ``u``,
+
+        ``p'(u) = p(u) + (bend - b) c sin(pi u) n``,
+
+        with ``b`` the path's own bend and ``n`` the unit normal to the left
+        of the direction of writing, and a new DMP is fitted to ``p'`` as to
+        any taught path. The ends stay where they were. On a straight path
+        the offset is the whole shape, so the result bends by exactly
+        ``bend``; on a bent one, by ``bend`` to within how far the bump's
+        peak (mid-path) lies from the path's own farthest point. Only the
+        target's bend, the one number the context lookup of
+        :meth:`primitive_for_stroke` uses too, enters; never its points.
+
+        Parameters
+        ----------
+        prim : StrokePrimitive
+            A primitive, typically the one :meth:`primitive_for_stroke`
+            returns for a target stroke.
+        bend : float
+            The wanted bend (chords; positive to the left).
+
+        Returns
+        -------
+        StrokePrimitive
+            A new primitive of the same kind, time grid, repeats and chord,
+            with the bent path and its DMP; ``prim`` is left as it was.
+
+        Raises
+        ------
+        TypeError
+            If ``prim`` is not a :class:`StrokePrimitive` or ``bend`` not a
+            real number.
+        ValueError
+            If ``bend`` is not finite, or ``prim``'s path has fewer than two
+            points or no chord (start and end coincide).
+
+        Notes
+        -----
+        Implements the bend warp of the book, chapter *Writing new
+        characters*, equation (eq-write-bend). The new DMP is fitted to the
+        bent path as to a demonstration, its forcing term by regression on
+        the basis functions (Ijspeert et al. 2013), by the library's own
+        fitting (the same settings as its taught primitives).
+
+        References
+        ----------
+        Ijspeert, A. J., Nakanishi, J., Hoffmann, H., Pastor, P. and Schaal,
+        S. (2013). Dynamical movement primitives: learning attractor models
+        for motor behaviors. *Neural Computation* 25(2), 328-373.
+        """
+        if not isinstance(prim, StrokePrimitive):
+            raise TypeError(f"prim must be a StrokePrimitive, got {type(prim).__name__}")
+        bend = check_float(bend, "bend")
+        path = check_array(prim.path, "prim.path", ndim=2, n_columns=2, min_rows=2)
+        chord = path[-1] - path[0]
+        c = float(np.linalg.norm(chord))
+        if not c > 0.0:
+            raise ValueError("prim.path must have distinct start and end points to be bent")
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+        u = s / s[-1]
+        normal = np.array([-chord[1], chord[0]]) / c  # left of the direction of writing
+        bent = path + ((bend - stroke_bend(path)) * c * np.sin(np.pi * u))[:, None] * normal
+        t = np.array(prim.t, dtype=float)
+        return StrokePrimitive(prim.kind, t, bent, np.array(prim.repeats, dtype=float),
+                               float(prim.chord), self._make_dmp(t, bent))
 
     def _make_dmp(self, t: np.ndarray, path: np.ndarray) -> DMP:
         # the one place that turns a generalised path into its DMP (fit and load agree)

@@ -42,11 +42,12 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from lfdtext.datasets import POEM_TAUGHT, data_path
+from lfdtext.datasets import POEM_TAUGHT, data_path, hanzi_archive
 from lfdtext.validation import check_array, check_float, check_int
 from lfdtext.writing.compound import HOOK, split_stroke
 from lfdtext.writing.demonstrations import TeachingSession, synthesize_session
@@ -127,8 +128,7 @@ def medians_of(chars: Iterable[str]) -> dict[str, list[np.ndarray]]:
     for c in wanted:
         if not isinstance(c, str) or len(c) != 1:
             raise ValueError(f"chars must hold single characters, got {c!r}")
-    with np.load(data_path("hanzi/medians.npz"), allow_pickle=False) as d:
-        known, cs, ps, pts = d["chars"], d["char_stroke_start"], d["stroke_point_start"], d["points"]
+    known, cs, ps, pts = hanzi_archive()
     idx = np.searchsorted(known, np.array(wanted, dtype=known.dtype)) if wanted else np.array([], int)
     out = {}
     for c, i in zip(wanted, idx):
@@ -359,6 +359,19 @@ class TeachingSet:
     context: bool
 
 
+@lru_cache(maxsize=4)
+def _data_elements(chars: str, context: bool, stamp: tuple) -> tuple[tuple, ...]:
+    """Stroke elements of each of ``chars`` from the shipped medians, memoised per process.
+
+    ``stamp`` is the medians file's (size, modification time), so a changed
+    file is never answered from the memo.
+    """
+    med = medians_of(chars)
+    if context:
+        return tuple(tuple(stroke_contexts(c, med[c])) for c in chars)
+    return tuple(tuple(stroke_kinds(c, med[c])) for c in chars)
+
+
 def choose_teaching_set(n_common: int = 3500, *, taught: str = POEM_TAUGHT, context: bool = True,
                         min_share: float = 1e-4, cost: str = "strokes") -> TeachingSet:
     """The characters to demonstrate so that the common characters' strokes are all covered.
@@ -418,10 +431,9 @@ def choose_teaching_set(n_common: int = 3500, *, taught: str = POEM_TAUGHT, cont
     taught = "".join(dict.fromkeys(taught))
     med = medians_of(common + taught)
 
-    def elements_of(c: str) -> list:
-        return stroke_contexts(c, med[c]) if context else stroke_kinds(c, med[c])
-
-    elems = {c: elements_of(c) for c in dict.fromkeys(common + taught)}
+    chars = "".join(dict.fromkeys(common + taught))
+    stat = data_path("hanzi/medians.npz").stat()
+    elems = dict(zip(chars, map(list, _data_elements(chars, context, (stat.st_size, stat.st_mtime_ns)))))
     mass: dict = {}
     for c, f in zip(common, counts / counts.sum()):
         for e in elems[c]:
