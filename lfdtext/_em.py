@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.cluster.vq import kmeans2, vq
 
 from lfdtext.base import (BaseEstimator, DensityMixin, check_has_features, check_is_fitted,
                           check_n_features)
@@ -118,6 +117,11 @@ def initial_responsibilities(X: np.ndarray, k: int, rng: np.random.Generator,
     (Arthur & Vassilvitskii, 2007); ``"kmeans"`` runs k-means from such seeds;
     ``"random"`` uses ``K`` distinct data points drawn uniformly as centres.
     """
+    # imported here: scipy.cluster takes about a third of a second to import,
+    # and only fitting needs it (a loaded model, e.g. lfdtext write's cached
+    # stroke library, never does)
+    from scipy.cluster.vq import kmeans2, vq
+
     n = X.shape[0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # kmeans2 warns about empty clusters

@@ -85,8 +85,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
-from scipy.signal import lfilter
+from scipy.linalg import expm, toeplitz
 
 from lfdtext.approximators._base import split_parameter_vectors
 from lfdtext.base import BaseEstimator, check_is_fitted
@@ -173,6 +172,19 @@ def _exact_step_maps(alpha: float, beta: float, tau: float, dt: float
     return E[:2, :2], E[:2, 2]
 
 
+def _matrix_powers(A: np.ndarray, n: int) -> np.ndarray:
+    """``A^0 ... A^(n-1)`` of a small square matrix, shape (n, d, d), by doubling."""
+    P = np.empty((n, *A.shape))
+    P[0] = np.eye(A.shape[0])
+    filled, Ak = 1, A
+    while filled < n:
+        m = min(filled, n - filled)
+        P[filled:filled + m] = P[:m] @ Ak
+        filled += m
+        Ak = Ak @ Ak
+    return P
+
+
 def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
     """All states of ``[e, z]_{k+1} = Ad [e, z]_k + Bd f_k`` from ``[e0, 0]``, without a Python loop.
@@ -194,40 +206,25 @@ def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarr
 
     Notes
     -----
-    By Cayley-Hamilton, ``Ad^2 = t Ad - d I`` with ``t = tr Ad`` and
-    ``d = det Ad``, so each component ``s`` of the state obeys the
-    second-order recurrence ``s_{k+2} = t s_{k+1} - d s_k + Bd_s f_{k+1} +
-    ((Ad Bd)_s - t Bd_s) f_k``: a linear filter run in compiled code
-    (``scipy.signal.lfilter``) from the two first states. It agrees with
-    the step-by-step recurrence to round-off (the filter's poles are those of
-    the stable transformation system).
+    Unrolled, ``[e, z]_k = Ad^k [e0, 0] + sum_{j<k} Ad^(k-1-j) Bd f_j``: the
+    free response plus the forcing convolved with the impulse response
+    ``Ad^m Bd``, here one product with the lower-triangular Toeplitz matrix
+    of that response. It agrees with the step-by-step recurrence to
+    round-off (the transformation system is stable, so the powers decay).
     """
     f = np.asarray(f, dtype=float)
     e0 = np.asarray(e0, dtype=float)
     n = f.shape[-2] + 1
-    out_shape = np.broadcast_shapes(e0.shape[:-1], f.shape[:-2]) + (n, f.shape[-1])
-    tr, det = Ad[0, 0] + Ad[1, 1], Ad[0, 0] * Ad[1, 1] - Ad[0, 1] * Ad[1, 0]
-    ABd = Ad @ Bd
-    first = np.broadcast_to(e0[..., None, :], out_shape[:-2] + (1, f.shape[-1]))
+    lead = np.broadcast_shapes(e0.shape[:-1], f.shape[:-2])
+    P = _matrix_powers(Ad, n)                     # (n, 2, 2)
+    h = P[:-1] @ Bd                                # impulse response Ad^m Bd, (n - 1, 2)
+    start = np.broadcast_to(e0, lead + e0.shape[-1:])[..., None, :]
     states = []
-    for s, x0, x1 in ((0, first, Ad[0, 0] * first + Bd[0] * f[..., :1, :]),
-                      (1, np.zeros_like(first), Ad[1, 0] * first + Bd[1] * f[..., :1, :])):
-        x = np.empty(out_shape)
-        x[..., :1, :] = x0
+    for s in (0, 1):
+        x = P[:, s, 0][:, None] * start            # free response from [e0, 0]
         if n > 1:
-            x[..., 1:2, :] = x1
-        if n > 2:
-            # x_{k+2} - t x_{k+1} + d x_k = Bd_s f_{k+1} + c f_k, k = 0..n-3; the filter
-            # starts from x_0, x_1 and the forcing f_0 through its initial conditions
-            c = ABd[s] - tr * Bd[s]
-            u = f[..., 1:, :]                                   # f_1 .. f_{n-2}
-            # lfilter's direct form II transposed state after x_0, x_1, f_0 (zi of lfiltic)
-            zi0 = tr * x1 - det * x0 + c * f[..., :1, :]
-            zi1 = -det * x1
-            zi = np.concatenate([zi0, zi1], axis=-2)
-            x[..., 2:, :], _ = lfilter([Bd[s], c], [1.0, -tr, det],
-                                       np.broadcast_to(u, out_shape[:-2] + u.shape[-2:]),
-                                       axis=-2, zi=zi)
+            H = toeplitz(h[:, s], np.zeros(n - 1))
+            x[..., 1:, :] += np.einsum("kj,...jd->...kd", H, f)
         states.append(x)
     return states[0], states[1]
 
@@ -760,14 +757,7 @@ class DMP(BaseEstimator):
         if key in cache:
             return cache[key]
         A, b = _exact_step_maps(self.alpha, self._beta, tau, dt)
-        P = np.empty((n, 2, 2))                 # A^0 ... A^(n-1) by doubling
-        P[0] = np.eye(2)
-        filled, Ak = 1, A
-        while filled < n:
-            m = min(filled, n - filled)
-            P[filled:filled + m] = P[:m] @ Ak
-            filled += m
-            Ak = Ak @ Ak
+        P = _matrix_powers(A, n)                # A^0 ... A^(n-1)
         h = (P[: n - 1] @ b)[:, 0]              # (A^m b)_0, m = 0..n-2
         k = np.arange(n - 1)
         lag = k[:, None] - k[None, :]

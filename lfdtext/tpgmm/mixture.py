@@ -6,8 +6,8 @@ import warnings
 from typing import Any
 
 import numpy as np
-from scipy.cluster.vq import kmeans2, vq
 
+from lfdtext._em import _hard_responsibilities, initial_responsibilities
 from lfdtext.base import BaseEstimator, check_is_fitted
 from lfdtext.gaussian import Gaussian, product
 from lfdtext.mixture import GMM, ConvergenceWarning
@@ -52,28 +52,6 @@ def _m_step(Z: np.ndarray, resp: np.ndarray, reg: float
     covs = 0.5 * (covs + np.swapaxes(covs, -1, -2))
     covs[..., np.arange(d), np.arange(d)] += reg
     return nk / nk.sum(), means, covs
-
-
-def _hard_responsibilities(labels: np.ndarray, Y: np.ndarray, centers: np.ndarray,
-                           k: int) -> np.ndarray:
-    """One-hot responsibilities; an empty cluster takes the point farthest from
-    its centre among clusters with more than one member."""
-    labels = labels.copy()
-    counts = np.bincount(labels, minlength=k)
-    if np.any(counts == 0):
-        dist = np.sum((Y - centers[labels]) ** 2, axis=1)
-        for j in np.flatnonzero(counts == 0):
-            movable = counts[labels] > 1
-            if not np.any(movable):
-                break
-            i = int(np.argmax(np.where(movable, dist, -np.inf)))
-            counts[labels[i]] -= 1
-            labels[i] = j
-            counts[j] += 1
-            dist[i] = 0.0
-    resp = np.zeros((Y.shape[0], k))
-    resp[np.arange(Y.shape[0]), labels] = 1.0
-    return resp
 
 
 def _time_labels(lengths: list[int], k: int) -> np.ndarray:
@@ -155,14 +133,8 @@ class TPGMM(BaseEstimator):
             labels = _time_labels(lengths, k)
             centers = np.stack([Y[labels == j].mean(axis=0) if np.any(labels == j)
                                 else Y.mean(axis=0) for j in range(k)])
-        else:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # kmeans2 warns about empty clusters
-                if init == "kmeans++":
-                    centers, labels = kmeans2(Y, k, iter=1, minit="++", rng=rng)
-                else:
-                    centers, labels = kmeans2(Y, k, iter=20, minit="++", rng=rng)
-                    labels = vq(Y, centers, check_finite=False)[0]
+        else:                    # "kmeans++" or "kmeans", as for every mixture here
+            return initial_responsibilities(Y, k, rng, init)
         return _hard_responsibilities(np.asarray(labels, dtype=np.intp), Y, centers, k)
 
     @staticmethod
