@@ -24,6 +24,7 @@ __all__ = [
     "load_sarcos",
     "load_hanzi",
     "load_hanzi_medians",
+    "hanzi_archive",
     "iiwa_urdf_path",
     "iiwa_model_dir",
     "POEM_TAUGHT",

@@ -185,6 +185,18 @@ def _matrix_powers(A: np.ndarray, n: int) -> np.ndarray:
     return P
 
 
+def _step_response(Ad: np.ndarray, Bd: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``Ad^k`` for ``k = 0..n-1`` (n, 2, 2) and the impulse response ``Ad^m Bd``,
+    ``m = 0..n-2`` (n - 1, 2): the free and the forced parts of the unrolled recurrence."""
+    P = _matrix_powers(Ad, n)
+    return P, P[:-1] @ Bd
+
+
+def _lower_toeplitz(h: np.ndarray) -> np.ndarray:
+    """The lower-triangular Toeplitz matrix with first column ``h``: ``(H f)_k = sum_{j<=k} h_{k-j} f_j``."""
+    return toeplitz(h, np.zeros(len(h)))
+
+
 def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
     """All states of ``[e, z]_{k+1} = Ad [e, z]_k + Bd f_k`` from ``[e0, 0]``, without a Python loop.
@@ -216,15 +228,13 @@ def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarr
     e0 = np.asarray(e0, dtype=float)
     n = f.shape[-2] + 1
     lead = np.broadcast_shapes(e0.shape[:-1], f.shape[:-2])
-    P = _matrix_powers(Ad, n)                     # (n, 2, 2)
-    h = P[:-1] @ Bd                                # impulse response Ad^m Bd, (n - 1, 2)
+    P, h = _step_response(Ad, Bd, n)
     start = np.broadcast_to(e0, lead + e0.shape[-1:])[..., None, :]
     states = []
     for s in (0, 1):
         x = P[:, s, 0][:, None] * start            # free response from [e0, 0]
         if n > 1:
-            H = toeplitz(h[:, s], np.zeros(n - 1))
-            x[..., 1:, :] += np.einsum("kj,...jd->...kd", H, f)
+            x[..., 1:, :] += np.einsum("kj,...jd->...kd", _lower_toeplitz(h[:, s]), f)
         states.append(x)
     return states[0], states[1]
 
@@ -757,11 +767,8 @@ class DMP(BaseEstimator):
         if key in cache:
             return cache[key]
         A, b = _exact_step_maps(self.alpha, self._beta, tau, dt)
-        P = _matrix_powers(A, n)                # A^0 ... A^(n-1)
-        h = (P[: n - 1] @ b)[:, 0]              # (A^m b)_0, m = 0..n-2
-        k = np.arange(n - 1)
-        lag = k[:, None] - k[None, :]
-        H = np.where(lag >= 0, h[np.clip(lag, 0, None)], 0.0)
+        P, h = _step_response(A, b, n)
+        H = _lower_toeplitz(h[:, 0])            # (A^m b)_0, m = 0..n-2
         if len(cache) > 8:
             cache.clear()
         cache[key] = (P[1:, 0, 0].copy(), H)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from lfdtext.datasets import POEM_GENERATED, POEM_TAUGHT, data_path, load_hanzi
+from lfdtext.datasets import POEM_GENERATED, POEM_TAUGHT, hanzi_archive, load_hanzi
 from lfdtext.experiments import Result, Table, check_scale, register, use_cjk_font
 from lfdtext.experiments._figures import pyplot
 from lfdtext.writing import (STROKE_TYPES, StrokeLibrary, boundary_errors, character_distance,
@@ -283,8 +283,7 @@ def compute_teaching(data: WritingData, progress: bool = False) -> TeachingData:
         warnings.simplefilter("ignore")  # EM convergence notes
         ext, ext_taught = learn_teaching_library(ts, repeats=cfg["repeats"], random_state=0,
                                                  poem_session=data.session)
-    with np.load(data_path("hanzi/medians.npz"), allow_pickle=False) as d:
-        everything = d["chars"]
+    everything = hanzi_archive()[0]
     rng = np.random.default_rng(cfg["quality_seed"])
     chars = "".join(rng.choice(everything, cfg["quality_chars"], replace=False))
     med = medians_of(chars)

@@ -35,7 +35,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lfdtext.align import dtw_align, resample, resample_arclength
+from lfdtext.align import arclength, dtw_align, resample, resample_arclength
 from lfdtext.base import BaseEstimator, check_is_fitted
 from lfdtext.dmp import DMP, similarity_matrix
 from lfdtext.gmr import GMR
@@ -572,7 +572,7 @@ class StrokeLibrary(BaseEstimator):
         c = float(np.linalg.norm(chord))
         if not c > 0.0:
             raise ValueError("prim.path must have distinct start and end points to be bent")
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+        s = arclength(path)
         u = s / s[-1]
         normal = np.array([-chord[1], chord[0]]) / c  # left of the direction of writing
         bent = path + ((bend - stroke_bend(path)) * c * np.sin(np.pi * u))[:, None] * normal
