@@ -10,25 +10,36 @@ Every reference is timed in the same run, on the same data:
    ``MultiTaskGP.fit`` + ``predict`` against a dense Cholesky of the
    ``nm x nm`` covariance ``C = K^f (x) K^x + D (x) I``. Figures per size:
    the speed-up dense / ours for the posterior mean and for mean + standard
-   deviation, the flop limit of that speed-up, the achieved fraction of the
-   limit (target >= 0.8) and the largest difference between the two
+   deviation, the flop limit ``m^2`` of that speed-up, the achieved fraction
+   of the limit (target >= 0.8) and the largest difference between the two
    routes' predictions (target <= 1e-10).
 
    Flop model (leading terms; ``n*`` test points). Dense route: the
    factorisation of ``C`` costs ``(nm)^3 / 3``; the variances take a
    triangular solve of ``C``'s factor against the ``nm x m n*`` right-hand
-   sides ``K^f (x) K_*^T``: ``(nm)^2 m n* = m^3 n^2 n*``. Our route
-   (``MultiTaskGP``): the whitened task covariance ``D^{-1/2} K^f D^{-1/2}``
-   is diagonalised (``O(m^3)``) and, in that rotated basis, ``C`` becomes
-   block-diagonal with blocks ``lf_i K^x + I``: ``m`` Cholesky
-   factorisations, ``m n^3 / 3``, and ``m`` triangular solves against
-   ``K_*^T`` for the variances, ``m n^2 n*``. Both routes share the
-   lower-order work (the ``n x n`` and ``n* x n`` kernel matrices,
-   ``O(n^2 p)``; right-hand-side solves, ``O(n^2 m^2)`` dense against
-   ``O(n^2 m)``). The ratio of the leading terms is ``m^2 = 49`` for the
-   mean and for mean + std, at every size. It is reached only if our
-   ``n x n`` factorisations run at the flop rate of the dense ``nm x nm``
-   one and the lower-order work is negligible.
+   sides ``K^f (x) K_*^T``: ``(nm)^2 m n* = m^3 n^2 n*``. The rotated
+   basis: the whitened task covariance ``D^{-1/2} K^f D^{-1/2}`` is
+   diagonalised (``O(m^3)``) and ``C`` becomes block-diagonal with blocks
+   ``lf_i K^x + I``. Factored one by one (the Cholesky route) they cost
+   ``m n^3 / 3``, and the variances ``m`` triangular solves against
+   ``K_*^T``, ``m n^2 n*``: the ratio of the leading terms is the
+   limit ``m^2 = 49``, for the mean and for mean + std, at every size. It
+   is reached only if the ``n x n`` factorisations run at the flop rate of
+   the dense ``nm x nm`` one and the lower-order work is negligible.
+
+   ``MultiTaskGP`` at m = 7 takes the band route instead (from four tasks
+   on): one orthogonal reduction ``K^x = Q B Q^T`` to half-bandwidth
+   ``kd`` (LAPACK ``dsytrd_sy2sb``, ``4/3 n^3``, nearly all level-3 BLAS)
+   serves every block, ``lf_i K^x + I = Q (lf_i B + I) Q^T``; the blocks
+   then cost ``n kd^2`` each (``dpbtrf``), the mean two applications of
+   ``Q`` to ``n x m`` arrays, and the variances one application of ``Q^T``
+   to ``K_*^T`` (``2 n^2 n*``) and ``m`` banded solves (``2 n kd n*``
+   each). Its leading term is ``4/3 n^3`` against the Cholesky route's
+   ``7/3 n^3``, so its own limit is ``m^3 / 4 = 86`` for the mean, 1.75
+   times ``m^2``: its fraction of ``m^2`` can exceed 1. Both are printed:
+   the headline figures are for ``MultiTaskGP`` as a user gets it, and the
+   Cholesky route, timed in the same rounds by forcing it, has its own
+   figures.
 
    What is compared, so that the ratio measures algorithms and not set-up:
    the dense route runs at its best. ``C`` is factored in place (its
@@ -38,54 +49,45 @@ Every reference is timed in the same run, on the same data:
    right-hand sides, and where BLAS has several threads it is also run on
    one thread and the faster of the two is kept (a threaded factorisation
    slows down more than a single-threaded one when other work shares the
-   cores, and ours must not gain from that). Ours runs as a user gets it:
-   ``MultiTaskGP.fit`` factors the ``m`` blocks on one BLAS thread each,
-   side by side on as many Python threads as BLAS may use (the LAPACK calls
-   release the GIL), so both sides use the same cores. Each size runs
-   several rounds, ours (best of three calls) then dense (one call), and
-   prints the range of the per-round fractions beside the best-of figure,
-   and the fraction in processor time (robust to other work on a one-thread
-   run; with several threads it compares total work, not speed).
+   cores, and ours must not gain from that). Ours runs as a user gets it.
+   The band reduction runs on one BLAS thread (threaded, its result changes
+   in the last bits with the thread count, and at n = 500 and 1000 two
+   threads were no faster); the banded blocks and the variances' solves
+   run side by side on as many Python threads as BLAS may use (the LAPACK
+   calls release the GIL). In the default environment the dense
+   factorisation uses both cores while the reduction uses one, which is
+   why the default-environment fractions are lower at n <= 1000. Each size
+   runs several rounds, ours (best of three calls) then dense (one call),
+   and prints the range of the per-round fractions beside the best-of
+   figure, and the fraction in processor time (robust to other work on a
+   one-thread run; with several threads it compares total work, not
+   speed).
 
-   Where the rest of the limit goes. The figure "factorisations alone"
-   times the ``m`` block factorisations by themselves against the dense
-   factorisation of the same round: it is the fraction of the limit that
-   the flop rates allow, whatever else is done. With OpenBLAS on one
-   thread, ``dpotrf`` runs at about 20-30 Gflop/s at n = 500 against
-   30-40 at nm = 3500, so the factorisations alone reach only 0.4-0.65 of
-   the limit there, about 0.6 at n = 1000, and up to 0.98 at n = 2000
-   (lower in rounds where other work shared the machine). A recursive
-   factorisation written on top of BLAS (``dtrsm`` and ``dsyrk``, split at
-   n/2 down to blocks of 64 to 256) ran no faster than ``dpotrf``, and
-   numpy's OpenBLAS no faster than scipy's. The rest is lower-order work
-   that does not shrink with ``m`` as the factorisation does: the kernel
-   matrices, forming the ``m`` blocks (7 x 2000^2 doubles = 224 MB of fresh
-   memory at n = 2000; storing two blocks' triangles in one array halves
-   that memory but was no faster, the strided writes costing what the
-   saved pages gained), and the solves, which read every factor once more
-   (two ``dtrsv`` passes per block, three times faster than ``dpotrs`` for
-   one right-hand side). The variances add ``m`` triangular solves with
-   ``n* = 200`` right-hand sides; when ``m`` does not divide among the
-   threads, each is split by test points.
+   Where the rest of the limit goes. "Factorisations alone" times the
+   Cholesky route's ``m`` block factorisations by themselves against the
+   dense factorisation of the same round, and "band reduction alone" the
+   reduction by itself: the fractions of the limit that the flop rates
+   allow, whatever else is done. With OpenBLAS on one thread ``dpotrf``
+   runs at about 20-30 Gflop/s at n = 500 against 30-40 at nm = 3500, so
+   the factorisations alone reach only 0.5-0.75 of the limit at n <= 1000;
+   a recursive factorisation written on top of BLAS ran no faster, and
+   numpy's OpenBLAS no faster than scipy's. The band reduction alone
+   reaches about 1.0-1.2 of ``m^2`` at n = 500. The rest is lower-order
+   work that does not shrink as the factorisations do: the kernel matrices
+   (an exponential per entry), the applications of ``Q`` and the banded
+   factorisations and solves (level-2 BLAS, one right-hand side at a time
+   inside LAPACK). At n = 500 that work costs about as much as the
+   reduction itself, which keeps the posterior mean near 0.6 of the limit
+   there.
 
-   The eigendecomposition route (diagonalise ``K^x`` once, after which
-   every block solve costs ``O(n^2)``) is printed for comparison: LAPACK
-   ``syevd`` costs about ``4/3 n^3`` for the memory-bound tridiagonal
-   reduction, ``2 n^3`` for the back-transformation and the
-   divide-and-conquer step, in all 8-12 times one ``n x n`` factorisation
-   here, against ``m = 7`` factorisations, so it is the slower route for the
-   posterior mean at m = 7 (``MultiTaskGP`` switches to it from ten tasks
-   on). Its variances cost one product ``K_* U_x``
-   (``2 n^2 n*``) against ``m n^2 n*`` for the block solves. The
-   tridiagonal reduction alone (``dsytrd``, after which each shifted block
-   is tridiagonal) has fewer flops than the seven factorisations
-   (``4/3 n^3`` against ``7/3 n^3``) but half of them are matrix-vector
-   products: 22 ms against 14 ms at n = 500, 1.9 s against 0.64 s at
-   n = 2000, measured on one thread.
+   The eigendecomposition route (diagonalise ``K^x`` once, as the
+   hyperparameter search does for its gradient) is printed for comparison:
+   LAPACK ``syevd`` spends ``4/3 n^3`` in a tridiagonal reduction that is
+   half matrix-vector products, then ``2 n^3`` more on the eigenvectors.
 
    Dense ``C`` at n = 2000 is 14000 x 14000 (1.6 GB; its factorisation is
-   0.9 Tflop, 25-35 s on one thread on the two-core machine this was
-   written on), so the largest size stays affordable.
+   0.9 Tflop, 15-35 s on the two-core machine this was written on), so the
+   largest size stays affordable.
 2. Hyperparameter learning on SARCOS (n = 300 and n = 600 rows drawn from
    the training pool, standardised inputs): ``GPR`` (one GP per joint,
    SE-ARD, analytic gradients, no restarts) against scikit-learn's
@@ -120,6 +122,7 @@ from __future__ import annotations
 import argparse
 import time
 import warnings
+from contextlib import contextmanager
 
 import numpy as np
 from timing import Figure, print_figures
@@ -216,6 +219,33 @@ def _blocks_factor_seconds(X, ls, Kf, noise) -> float:
     return time.perf_counter() - start
 
 
+def _band_reduction_seconds(X, ls) -> float:
+    """Wall time of the band reduction of ``K^x`` alone, as ``MultiTaskGP.fit`` runs it."""
+    from lfdtext._threads import single_blas_thread
+    from lfdtext.gp._band import reduce_to_band
+    from lfdtext.gp.multitask import _band_width
+    from lfdtext.kernels import se_ard
+
+    Kx = se_ard(X, X, ls)
+    start = time.perf_counter()
+    with single_blas_thread():
+        reduce_to_band(Kx, _band_width(len(X)))
+    return time.perf_counter() - start
+
+
+@contextmanager
+def _forced_route(route: str):
+    """Make ``MultiTaskGP.fit`` condition by ``route`` inside the block, to time it."""
+    from lfdtext.gp import multitask
+
+    chosen = multitask._conditioning_route
+    multitask._conditioning_route = lambda n, m: route
+    try:
+        yield
+    finally:
+        multitask._conditioning_route = chosen
+
+
 def bench_multitask(n: int, m: int = 7, n_test: int = 200, rounds: int | None = None
                     ) -> list[Figure]:
     from lfdtext import MultiTaskGP
@@ -237,16 +267,23 @@ def bench_multitask(n: int, m: int = 7, n_test: int = 200, rounds: int | None = 
                         optimize=False, normalize=False)
     limit = float(m * m)
     threaded = blas_thread_count() > 1
+    from lfdtext.gp.multitask import _conditioning_route
+
+    route = _conditioning_route(n, m)
     if rounds is None:
         rounds = 2 if n >= 2000 else 3
     # rounds of (ours, dense) timed one after the other, so that the load of
     # the shared machine weighs on both sides of each ratio alike; ours is
     # the best of three calls per round, the dense route runs once per round
     frac_mean, frac_std, cpu_mean, cpu_std, rate_ratio = [], [], [], [], []
+    chol_mean, chol_std, band_alone = [], [], []
     best = dict(mean=np.inf, std=np.inf, dmean=np.inf, dstd=np.inf)
     for _ in range(rounds):
         w_mean, c_mean = _best(lambda: model.fit(X, Y).predict(Xt), 3)
         w_std, c_std = _best(lambda: model.fit(X, Y).predict(Xt, return_std=True), 3)
+        with _forced_route("cholesky"):
+            wc_mean, _ = _best(lambda: model.fit(X, Y).predict(Xt), 3)
+            wc_std, _ = _best(lambda: model.fit(X, Y).predict(Xt, return_std=True), 3)
         dm, ds, (wd_mean, cd_mean), (wd_std, cd_std) = _dense_predict(X, Y, Xt, ls, Kf, noise)
         if threaded:
             # the dense route at its best: a threaded factorisation can be
@@ -262,10 +299,14 @@ def bench_multitask(n: int, m: int = 7, n_test: int = 200, rounds: int | None = 
             t_factor_dense = min(t_factor_dense, factor_one_thread)
         t_factor_blocks = min(_blocks_factor_seconds(X, ls, Kf, noise) for _ in range(3))
         rate_ratio.append(t_factor_dense / t_factor_blocks / limit)
+        band_alone.append(t_factor_dense / min(_band_reduction_seconds(X, ls) for _ in range(3))
+                          / limit)
         frac_mean.append(wd_mean / w_mean / limit)
         frac_std.append(wd_std / w_std / limit)
         cpu_mean.append(cd_mean / c_mean / limit)
         cpu_std.append(cd_std / c_std / limit)
+        chol_mean.append(wd_mean / wc_mean / limit)
+        chol_std.append(wd_std / wc_std / limit)
         best = dict(mean=min(best["mean"], w_mean), std=min(best["std"], w_std),
                     dmean=min(best["dmean"], wd_mean), dstd=min(best["dstd"], wd_std))
     t_eig, _ = _best(lambda: _eigen_route_mean(X, Y, Xt, ls, Kf, noise), 2)
@@ -287,9 +328,15 @@ def bench_multitask(n: int, m: int = 7, n_test: int = 200, rounds: int | None = 
     print(f"  mean + std:     ours {best['std']:8.3f} s   dense {best['dstd']:8.3f} s   "
           f"dense/ours = {s_std:6.1f}x = {s_std / limit:5.3f} of the limit "
           f"(rounds {span(frac_std)}; processor time {span(cpu_std)})")
+    print(f"  route taken by MultiTaskGP.fit: {route}")
+    print(f"  Cholesky route (m blocks): mean {span(chol_mean)}, mean + std {span(chol_std)} "
+          f"of the limit, round by round")
     print(f"  factorisations alone (m blocks against the dense one): {span(rate_ratio)} of the "
-          f"limit (the flop-rate ratio n against nm); the mean reaches "
-          f"{span([f / r for f, r in zip(frac_mean, rate_ratio)])} of that, round by round")
+          f"limit (the flop-rate ratio n against nm); the Cholesky route's mean reaches "
+          f"{span([f / r for f, r in zip(chol_mean, rate_ratio)])} of that, round by round")
+    print(f"  band reduction alone against the dense factorisation: {span(band_alone)} of the "
+          f"limit (its own flop limit is m^3 / 4 = {m ** 3 / 4:.0f}, {m ** 3 / 4 / limit:.2f} "
+          f"of m^2)")
     print(f"  eigen route, mean: {t_eig:8.3f} s   dense/eigen = {s_eig:6.1f}x "
           f"= {s_eig / limit:5.3f} of the limit")
     print(f"  max |difference| to dense: mean {diff_mean:.2e}, std {diff_std:.2e}, "
@@ -304,7 +351,10 @@ def bench_multitask(n: int, m: int = 7, n_test: int = 200, rounds: int | None = 
         Figure(f"{tag} mean: fraction of limit, worst round", min(frac_mean)),
         Figure(f"{tag} mean + std: fraction of limit, worst round", min(frac_std)),
         Figure(f"{tag} mean: fraction of limit in processor time", max(cpu_mean)),
+        Figure(f"{tag} Cholesky route mean: fraction of limit", max(chol_mean)),
+        Figure(f"{tag} Cholesky route mean + std: fraction of limit", max(chol_std)),
         Figure(f"{tag} factorisations alone: fraction of limit", max(rate_ratio)),
+        Figure(f"{tag} band reduction alone: fraction of limit", max(band_alone)),
         Figure(f"{tag} eigen route mean: fraction of limit", s_eig / limit),
         Figure(f"{tag} max |mean difference|", diff_mean, "<= 1e-10"),
         Figure(f"{tag} max |std difference|", diff_std, "<= 1e-10"),

@@ -231,3 +231,76 @@ def test_parts_map_the_stroke_affinely():
     a = (t_hi - t_lo) / (s_hi - s_lo)
     assert abs(a[0] / a[1] - 1.0) > 0.5                  # truly unequal scaling
     np.testing.assert_allclose(gen.strokes[0], (y_src - s_lo) * a + t_lo, atol=1e-8)
+
+
+# ------------------------------------------------------------------ persistence
+def _small_tp_library():
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 1.0, 60)
+    c = _curve(t)
+    S, kinds = [], []
+    for kind, turn in (("horizontal", 0.0), ("vertical", -np.pi / 2)):
+        for _ in range(6):
+            M = rng.uniform(100, 300) * _rot(turn + rng.uniform(-0.2, 0.2))
+            S.append(rng.uniform(0, 400, 2) + c @ M.T)
+            kinds.append(kind)
+    return TPStrokeLibrary(4, n_points=60, random_state=0).fit(S, kinds)
+
+
+def test_tp_library_round_trips_through_a_file(tmp_path):
+    lib = _small_tp_library()
+    before = {k: (m.tpgmm_.weights_.copy(), m.tpgmm_.means_.copy()) for k, m in lib.models_.items()}
+    path = tmp_path / "tp.npz"
+    lib.save(path, metadata={"note": "two kinds"})
+    back = TPStrokeLibrary.load(path)
+    assert back.get_params() == lib.get_params()
+    assert back.counts_ == lib.counts_ and back.turns_ == lib.turns_
+    assert back.metadata_ == {"note": "two kinds"}
+    p0, p1 = np.array([50.0, 80.0]), np.array([350.0, 480.0])
+    for kind in ("horizontal", "vertical", "point"):   # "point" is untaught: the nearest type
+        assert back.model_for(kind)[0] == lib.model_for(kind)[0]
+        np.testing.assert_array_equal(back.generate(kind, p0, p1), lib.generate(kind, p0, p1))
+    for k, (w, mu) in before.items():                 # saving changed nothing
+        np.testing.assert_array_equal(lib.models_[k].tpgmm_.weights_, w)
+        np.testing.assert_array_equal(lib.models_[k].tpgmm_.means_, mu)
+
+
+def test_tp_library_load_refuses_damaged_files(tmp_path):
+    from lfdtext.persistence import load_model, save_model
+
+    lib = _small_tp_library()
+    good = tmp_path / "tp.npz"
+    lib.save(good)
+    with pytest.raises(TypeError, match="metadata"):
+        lib.save(tmp_path / "x.npz", metadata=["not", "a", "dict"])
+    with pytest.raises(ValueError, match="TPStrokeLibrary"):   # another kind of model
+        lib.models_["horizontal"].save(tmp_path / "tpgmr.npz")
+        TPStrokeLibrary.load(tmp_path / "tpgmr.npz")
+    arrays, params = load_model(good, "TPStrokeLibrary")
+
+    def damaged(name, arrays=arrays, params=params):
+        p = tmp_path / f"{name}.npz"
+        save_model(p, "TPStrokeLibrary", arrays, params)
+        return p
+
+    missing = {k: v for k, v in arrays.items() if k != "vertical.means"}
+    with pytest.raises(ValueError, match="missing or unexpected"):
+        TPStrokeLibrary.load(damaged("missing", arrays=missing))
+    with pytest.raises(ValueError, match="stroke kinds"):
+        TPStrokeLibrary.load(damaged("kinds", params=dict(params, kinds=["loop"])))
+    with pytest.raises(ValueError, match="counts"):
+        TPStrokeLibrary.load(damaged("counts", params=dict(
+            params, counts={"horizontal": 0, "vertical": 6})))
+    with pytest.raises(ValueError, match="turns"):
+        TPStrokeLibrary.load(damaged("turns", params=dict(
+            params, turns={"horizontal": [0.0], "vertical": [0.0, 1.0]})))
+    bad_cov = dict(arrays)
+    bad_cov["vertical.covariances"] = -arrays["vertical.covariances"]
+    with pytest.raises(ValueError, match="model of 'vertical' is damaged"):
+        TPStrokeLibrary.load(damaged("cov", arrays=bad_cov))
+    bad_idx = dict(arrays)
+    bad_idx["horizontal.in_idx"] = np.array([0, 1, 2])
+    with pytest.raises(ValueError, match="in_idx"):
+        TPStrokeLibrary.load(damaged("idx", arrays=bad_idx))
+    with pytest.raises(ValueError, match="cannot read"):
+        TPStrokeLibrary.load(tmp_path / "nothing-here.npz")

@@ -116,30 +116,14 @@ def test_blocks_give_the_same_bits_whatever_the_number_of_workers():
     assert logdet == logdet2
 
 
-def test_predictions_are_identical_on_one_and_two_blas_threads():
-    # large enough for fit and predict to use two threads (m n^3 / 3 and
-    # m n^2 n* above multitask._MIN_THREADED_FLOPS); m odd, so that the
-    # variances' solves are split by test points
-    X, Y, Xt, ls, Kf, noise = _problem(n=300, m=5, seed=7, n_test=41)
-    assert 5 * 300 ** 2 * 41 > multitask._MIN_THREADED_FLOPS
-    out = []
-    for threads in (1, 2):
-        with threadpool_limits(threads, user_api="blas"):
-            mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
-                             optimize=False).fit(X, Y)
-            out.append(mt.predict(Xt, return_std=True) + (mt.log_marginal_likelihood_,))
-    for a, b in zip(*out):
-        np.testing.assert_array_equal(a, b)
-
-
 @pytest.mark.parametrize("m", [3, 11])
 def test_eigen_route_matches_dense_route(m, monkeypatch, dense_multitask):
     # force the eigendecomposition of K^x whatever the number of tasks
-    monkeypatch.setattr(multitask, "_EIGEN_ROUTE_MIN_TASKS", 1)
+    monkeypatch.setattr(multitask, "_conditioning_route", lambda n, m: "eigen")
     X, Y, Xt, ls, Kf, noise = _problem(n=35, m=m, seed=8)
     mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
                      optimize=False, normalize=False).fit(X, Y)
-    assert mt._chol is None
+    assert mt._route == "eigen"
     mean, std = mt.predict(Xt, return_std=True)
     m2, s2, lml, _ = dense_multitask(X, Y, Xt, ls, Kf, noise)
     np.testing.assert_allclose(mean, m2, atol=1e-10, rtol=0)
@@ -147,15 +131,96 @@ def test_eigen_route_matches_dense_route(m, monkeypatch, dense_multitask):
     assert mt.log_marginal_likelihood_ == pytest.approx(lml, abs=1e-9)
 
 
-def test_many_tasks_take_the_eigen_route_whatever_the_threads():
-    for m, eigen in ((multitask._EIGEN_ROUTE_MIN_TASKS - 1, False),
-                     (multitask._EIGEN_ROUTE_MIN_TASKS, True)):
-        X, Y, Xt, ls, Kf, noise = _problem(n=30, m=m, seed=9)
+def _small_bands(monkeypatch, width=6):
+    # the band route on problems small enough for the dense oracle: a narrow
+    # band, so that many reflectors and several panels are exercised
+    monkeypatch.setattr(multitask, "_band_width", lambda n: width)
+    monkeypatch.setattr(multitask, "_BAND_ROUTE_MIN_ROWS", 2 * width)
+    monkeypatch.setattr(multitask, "_TEST_PIECE", 5)
+
+
+@pytest.mark.parametrize("m, rank, n_test", [(4, None, 17), (7, None, 1), (11, None, 23),
+                                              (5, 2, 12)])
+def test_band_route_matches_dense_route(m, rank, n_test, monkeypatch, dense_multitask):
+    _small_bands(monkeypatch)
+    X, Y, Xt, ls, Kf, noise = _problem(n=45, m=m, seed=11, rank=rank, n_test=n_test)
+    if rank:
+        Kf = Kf + 1e-12 * np.eye(m)
+    mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
+                     optimize=False, normalize=False).fit(X, Y)
+    assert mt._route == "band"
+    mean, std = mt.predict(Xt, return_std=True)
+    m2, s2, lml, _ = dense_multitask(X, Y, Xt, ls, Kf, noise)
+    np.testing.assert_allclose(mean, m2, atol=1e-10, rtol=0)
+    np.testing.assert_allclose(std, s2, atol=1e-10, rtol=0)
+    assert mt.log_marginal_likelihood_ == pytest.approx(lml, abs=1e-8)
+
+
+def test_band_factors_reproduce_every_block(monkeypatch):
+    X, Y, Xt, ls, Kf, noise = _problem(n=50, m=4, seed=12)
+    n, m = Y.shape
+    Kx = se_ard(X, X, ls)
+    Kx0 = Kx.copy()
+    lf, P, (A, tau, factors), beta, logdet = multitask._band_factors(Kx, Kf, noise, Y, kd=7)
+    np.testing.assert_array_equal(Kx, Kx0)  # not overwritten unless asked
+    Q = np.asfortranarray(np.eye(n))
+    multitask.apply_q(A, tau, Q, transpose=False)
+    for i in range(m):
+        L = np.zeros((n, n))
+        for d in range(8):
+            rows = np.arange(d, n)
+            L[rows, rows - d] = factors[i].T[d, :n - d]
+        np.testing.assert_allclose(Q @ L @ L.T @ Q.T, lf[i] * Kx + np.eye(n), atol=1e-12)
+        np.testing.assert_allclose(beta[:, i], np.linalg.solve(lf[i] * Kx + np.eye(n),
+                                                               (Y @ P)[:, i]), rtol=1e-10, atol=1e-12)
+    blocks = sum(np.linalg.slogdet(lf[i] * Kx + np.eye(n))[1] for i in range(m))
+    assert logdet == pytest.approx(blocks, rel=1e-12)
+
+
+def test_band_factors_give_the_same_bits_whatever_the_number_of_workers():
+    X, Y, Xt, ls, Kf, noise = _problem(n=150, m=5, seed=6)
+    Kx = se_ard(X, X, ls)
+    one = multitask._band_factors(Kx, Kf, noise, Y, kd=16, n_workers=1)
+    two = multitask._band_factors(Kx, Kf, noise, Y, kd=16, n_workers=2)
+    for a, b in zip(one[2], two[2]):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(one[3], two[3])
+    assert one[4] == two[4]
+
+
+@pytest.mark.parametrize("m, route", [(3, "cholesky"), (5, "band")])
+def test_predictions_are_identical_on_one_and_two_blas_threads(m, route):
+    # large enough for fit and predict to use two threads (m n^3 / 3 and
+    # m n^2 n* above multitask._MIN_THREADED_FLOPS); m odd, so that the
+    # Cholesky route's variance solves are split by test points
+    X, Y, Xt, ls, Kf, noise = _problem(n=300, m=m, seed=7, n_test=141)
+    assert m * 300 ** 2 * 141 > multitask._MIN_THREADED_FLOPS
+    out = []
+    for threads in (1, 2):
+        with threadpool_limits(threads, user_api="blas"):
+            mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
+                             optimize=False).fit(X, Y)
+            assert mt._route == route
+            out.append(mt.predict(Xt, return_std=True) + (mt.log_marginal_likelihood_,))
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_route_depends_on_the_sizes_alone(monkeypatch):
+    rows = multitask._BAND_ROUTE_MIN_ROWS
+    cases = [(rows, 3, "cholesky"), (rows, 4, "band"), (rows, 12, "band"),
+             (rows - 1, 4, "cholesky"), (rows - 1, 9, "cholesky"), (rows - 1, 10, "eigen")]
+    for n, m, route in cases:
+        X, Y, Xt, ls, Kf, noise = _problem(n=n, m=m, seed=9, n_test=3)
         for threads in (1, 2):
             with threadpool_limits(threads, user_api="blas"):
                 mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
                                  optimize=False).fit(X, Y)
-            assert (mt._chol is None) is eigen
+            assert mt._route == route, (n, m, threads)
+    # a LAPACK without the band reduction: the other two routes
+    monkeypatch.setattr(multitask, "band_reduction_available", lambda: False)
+    assert multitask._conditioning_route(rows, 4) == "cholesky"
+    assert multitask._conditioning_route(rows, 10) == "eigen"
 
 
 def test_gil_free_lapack_calls_match_scipy():

@@ -13,6 +13,7 @@ from lfdtext.base import BaseEstimator, check_is_fitted, check_n_features, Regre
 from lfdtext.gaussian import LOG_2PI as _LOG_2PI
 from lfdtext.kernels import se_ard, se_ard_log_length_scale_grad
 from lfdtext.validation import check_array, check_int, check_random_state
+from lfdtext.gp._band import apply_q, band_cholesky, band_reduction_available, band_solve, reduce_to_band
 from lfdtext.gp._common import (
     _check_bounds,
     _check_training_data,
@@ -63,12 +64,18 @@ def _kron_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, *,
     """
     lx, Ux = eigh(Kx, driver="evd", overwrite_a=overwrite_kx, check_finite=False)
     np.maximum(lx, 0.0, out=lx)
+    lf, P = _task_rotation(Kf, noise)
+    S = np.outer(lx, lf) + 1.0
+    return lx, Ux, lf, P, S
+
+
+def _task_rotation(Kf: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``lf, P``: the eigenvalues of the whitened ``D^{-1/2} K^f D^{-1/2} = U_f diag(lf) U_f^T``
+    (clipped at 0) and ``P = D^{-1/2} U_f``, an ``m x m`` problem (eq. eq-mt-eig)."""
     s = 1.0 / np.sqrt(noise)
     lf, Uf = np.linalg.eigh(s[:, None] * Kf * s[None, :])
     np.maximum(lf, 0.0, out=lf)
-    P = s[:, None] * Uf
-    S = np.outer(lx, lf) + 1.0
-    return lx, Ux, lf, P, S
+    return lf, s[:, None] * Uf
 
 
 def _rotated_cholesky(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray,
@@ -102,10 +109,7 @@ def _rotated_cholesky(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray,
     ``(lf_i Kx + I)^{-1} (Y P)_i`` and ``logdet = sum_i log det(lf_i Kx + I)``.
     """
     n, m = Kx.shape[0], Kf.shape[0]
-    s = 1.0 / np.sqrt(noise)
-    lf, Uf = np.linalg.eigh(s[:, None] * Kf * s[None, :])
-    np.maximum(lf, 0.0, out=lf)
-    P = s[:, None] * Uf
+    lf, P = _task_rotation(Kf, noise)
     F = np.empty((m, n, n))
     # Fortran order: column i of Y P is contiguous and is solved in place
     beta = None if Y is None else np.asfortranarray(Y @ P)
@@ -135,6 +139,59 @@ def _rotated_cholesky(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray,
     return lf, P, F, beta, logdet
 
 
+def _band_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, Y: np.ndarray, *,
+                  kd: int, n_workers: int = 1, overwrite_kx: bool = False):
+    """Factors of ``C = Kf (x) Kx + diag(noise) (x) I`` from one band reduction of ``Kx``.
+
+    In the rotated task basis of :func:`_rotated_cholesky` the blocks are
+    ``lf_i Kx + I``. With ``Kx = Q B Q^T``, ``B`` of half-bandwidth ``kd``
+    and ``Q`` orthogonal (:func:`~lfdtext.gp._band.reduce_to_band`,
+    ``4/3 n^3`` flops in level-3 BLAS), every block is
+    ``Q (lf_i B + I) Q^T``: one reduction serves all ``m`` blocks, and each
+    block costs a banded Cholesky factorisation (``n kd^2`` flops) instead
+    of a dense one (``n^3 / 3``). From ``m = 4`` tasks on that is fewer
+    flops than the ``m`` dense factorisations, and unlike the
+    eigendecomposition of ``Kx`` the reduction runs at the rate of matrix
+    products. Book: chapter *Multi-task GP regression for inverse
+    dynamics*, eq. (eq-mt-band).
+
+    Returns ``lf, P, (A, tau, factors), beta, logdet``: ``A`` and ``tau``
+    hold ``Q`` (``A`` is ``Kx`` itself when ``overwrite_kx``),
+    ``factors[i].T`` is the banded Cholesky factor of ``lf_i B + I`` in
+    LAPACK's lower band storage, ``beta`` has columns
+    ``(lf_i Kx + I)^{-1} (Y P)_i`` and ``logdet`` is
+    ``sum_i log det(lf_i Kx + I)``. The reduction runs on one BLAS thread,
+    the ``m`` small banded blocks side by side on ``n_workers`` Python
+    threads; the results are the same bits whatever ``n_workers``.
+    """
+    n, m = Kx.shape[0], Kf.shape[0]
+    lf, P = _task_rotation(Kf, noise)
+    A = Kx if overwrite_kx else Kx.copy()
+    with single_blas_thread():
+        band, tau = reduce_to_band(A, kd)
+        beta = np.asfortranarray(Y @ P)
+        apply_q(A, tau, beta, transpose=True)
+    factors = np.empty((m, n, kd + 1))
+
+    def block(i: int) -> float:
+        Fi = factors[i].T  # (kd + 1, n), Fortran-ordered
+        np.multiply(band, lf[i], out=Fi)
+        Fi[0] += 1.0
+        if band_cholesky(Fi) != 0:
+            # only by round-off: lf_i >= 0 and B is positive semi-definite
+            raise np.linalg.LinAlgError("lf_i Kx + I is not positive definite")
+        band_solve(Fi, beta[:, i])
+        return 2.0 * float(np.sum(np.log(Fi[0])))
+
+    with single_blas_thread():
+        logdets = _map_blocks(block, range(m), n_workers)
+        apply_q(A, tau, beta, transpose=False)
+    logdet = 0.0
+    for value in logdets:  # in block order, whatever the number of workers
+        logdet += value
+    return lf, P, (A, tau, factors), beta, logdet
+
+
 def _n_workers(flops: float = np.inf) -> int:
     """Python threads for the blocks: as many as the caller lets BLAS use, at most the cores.
 
@@ -162,6 +219,39 @@ _MIN_THREADED_FLOPS = 1e7  # about half a millisecond of work; a thread starts i
 # break-even point up; the choice depends on m alone all the same, so that
 # the predictions are the same bits whatever the thread setting.
 _EIGEN_ROUTE_MIN_TASKS = 10
+
+# Conditioning reduces K^x to a band (see _band_factors) from this many tasks
+# on, when K^x has at least _BAND_ROUTE_MIN_ROWS rows and the loaded LAPACK
+# provides the reduction; it then replaces both routes above.
+_BAND_ROUTE_MIN_TASKS = 4
+_BAND_ROUTE_MIN_ROWS = 256
+
+
+def _band_width(n: int) -> int:
+    """Half-bandwidth of the reduction for ``n`` rows.
+
+    A wider band makes the reduction's matrix products larger and the ``m``
+    banded factorisations and solves dearer (``n kd^2`` and ``n kd`` per
+    right-hand side). One-thread measurements (OpenBLAS, m = 7): 32 was
+    among the fastest widths at n = 500 and 1000, 48 at n = 2000, where
+    32 made the reduction 20 % slower.
+    """
+    return 32 if n < 1500 else 48
+
+# Right-hand sides of the variances' banded solves are cut into pieces of
+# this many test points, the same pieces whatever the number of threads.
+_TEST_PIECE = 128
+
+
+def _conditioning_route(n: int, m: int) -> str:
+    """``"band"``, ``"eigen"`` or ``"cholesky"``: how ``fit`` conditions on ``n`` rows of ``m`` tasks.
+
+    It depends on the sizes alone, never on the thread setting, so that
+    the predictions are the same bits however many threads BLAS may use.
+    """
+    if m >= _BAND_ROUTE_MIN_TASKS and n >= _BAND_ROUTE_MIN_ROWS and band_reduction_available():
+        return "band"
+    return "eigen" if m >= _EIGEN_ROUTE_MIN_TASKS else "cholesky"
 
 
 def multitask_neg_log_marginal_likelihood(theta: np.ndarray, X: np.ndarray,
@@ -305,15 +395,19 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
         hyperparameter search runs numpy's and scipy's BLAS on one thread and
         restores the caller's thread setting afterwards (the gradient needs
         the eigendecomposition of ``K^x``). Conditioning on the data at the
-        final hyperparameters uses the rotated task basis of eq. (eq-mt-eig)
-        with ``m`` Cholesky factorisations of ``lf_i K^x + I`` in place of
-        the eigendecomposition of ``K^x`` (``m n^3 / 3`` flops, all in
-        level-3 BLAS), each block formed, factored and solved in turn on one
-        BLAS thread, the blocks side by side on as many Python threads as
-        the caller lets BLAS use (the LAPACK calls release the GIL; the
-        results do not depend on the number of threads). From ten tasks
-        on, the eigendecomposition of ``K^x`` is the faster route and is
-        used instead. The caller's thread setting is restored afterwards.
+        final hyperparameters uses the rotated task basis of eq. (eq-mt-eig),
+        in which ``C`` is block-diagonal with blocks ``lf_i K^x + I``. From
+        four tasks on (and 256 rows), one orthogonal reduction of ``K^x`` to
+        a band matrix serves all the blocks, eq. (eq-mt-band): ``4/3 n^3``
+        flops in level-3 BLAS, then ``m`` banded Cholesky factorisations.
+        With fewer tasks, the ``m`` blocks get dense Cholesky factorisations
+        (``m n^3 / 3`` flops); where the loaded LAPACK lacks the band
+        reduction, the eigendecomposition of ``K^x`` replaces them from ten
+        tasks on. The route depends on ``n`` and ``m`` alone. The reduction
+        runs on one BLAS thread; independent blocks run side by side on as
+        many Python threads as the caller lets BLAS use (the LAPACK calls
+        release the GIL), so the results do not depend on the number of
+        threads. The caller's thread setting is restored afterwards.
         """
         X, Y = _check_training_data(X, Y, self, name="Y", ndim=2)
         n, p = X.shape
@@ -371,27 +465,31 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
             theta = theta0
         ls, Lf, noise = _unpack_multitask(theta, p, m)
         Kf = Lf @ Lf.T
-        # conditioning: m Choleskys in the rotated task basis (eq-mt-solve with
-        # the eigendecomposition of K^x replaced by Cholesky factors), m n^3 / 3
-        # flops against several n^3 for the eigendecomposition the gradient
-        # uses, on one BLAS thread per block, blocks side by side on as many
-        # Python threads as the caller lets BLAS use (see _rotated_cholesky);
-        # with many tasks the eigendecomposition of eq-mt-eig is the faster
-        # of the two (see _EIGEN_ROUTE_MIN_TASKS)
+        # conditioning (see _conditioning_route): from four tasks on, one band
+        # reduction of K^x serves all m blocks of the rotated task basis
+        # (_band_factors); with fewer tasks, m Cholesky factorisations of the
+        # blocks (_rotated_cholesky); without the band reduction, the
+        # eigendecomposition of eq-mt-eig from ten tasks on
+        route = _conditioning_route(n, m)
         with single_blas_thread():
             Kx = se_ard(Xs, Xs, ls)
-            if m >= _EIGEN_ROUTE_MIN_TASKS:
+            if route == "band":
+                lf, P, factors, beta, logdet = _band_factors(
+                    Kx, Kf, noise, Ys, kd=_band_width(n), overwrite_kx=True,
+                    n_workers=_n_workers(m * n * _band_width(n) ** 2))
+                self._alpha = beta @ P.T
+            elif route == "eigen":
                 lx, Ux, lf, P, S = _kron_factors(Kx, Kf, noise, overwrite_kx=True)
                 inv_S = 1.0 / S
                 self._alpha = Ux @ (((Ux.T @ Ys) @ P) * inv_S) @ P.T
                 logdet = float(np.sum(np.log(S)))
-                self._chol, self._eigen = None, (Ux, inv_S)
+                factors = (Ux, inv_S)
             else:
-                lf, P, F, beta, logdet = _rotated_cholesky(
+                lf, P, factors, beta, logdet = _rotated_cholesky(
                     Kx, Kf, noise, Ys, n_workers=_n_workers(m * n ** 3 / 3))
                 self._alpha = beta @ P.T
-                self._chol, self._eigen = F, None
             del Kx
+        self._route, self._factors = route, factors
         self._A2 = (P.T @ Kf) ** 2
         self._X = Xs
         self.n_features_in_ = p
@@ -441,33 +539,60 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
             mean = mean * self._y_scale.std + self._y_scale.mean
         if not return_std:
             return mean
-        if self._eigen is not None:
+        m, (n_test, n) = self.n_tasks_, Ks.shape
+        if self._route == "eigen":
             # quad[:, k] = sum_i (P^T K^f)_{ik}^2 k_*^T U_x diag(1 / S[:, i]) U_x^T k_*
-            Ux, inv_S = self._eigen
+            Ux, inv_S = self._factors
             with single_blas_thread():
                 V = Ks @ Ux
                 quad = ((V * V) @ inv_S) @ self._A2
-            var = np.maximum(np.diag(self.task_covariance_)[None, :] - quad, 0.0)
-            return mean, np.sqrt(var) * self._y_scale.std
-        # quad[:, k] = sum_i (P^T K^f)_{ik}^2 ||L_i^{-1} k_*||^2: m triangular
-        # solves (level-3 BLAS), one BLAS thread each, side by side on as
-        # many Python threads as the caller lets BLAS use; when the m solves
-        # do not share out evenly, each is cut into as many pieces of test
-        # points as there are workers
-        m, (n_test, n) = self.n_tasks_, Ks.shape
-        n_workers = _n_workers(m * n * n * n_test)
-        n_pieces = 1 if m % n_workers == 0 else min(n_workers, n_test)
-        edges = np.linspace(0, n_test, n_pieces + 1).astype(int)
-        Q = np.empty((m, n_test))
+        elif self._route == "band":
+            # quad[:, k] = sum_i (P^T K^f)_{ik}^2 ||L_i^{-1} Q^T k_*||^2: Q^T applied
+            # once to all test points (2 n^2 n* flops), then m banded solves
+            # (2 n kd n* each); both in fixed pieces of test points, one BLAS
+            # thread each, side by side on as many Python threads as the
+            # caller lets BLAS use
+            A, tau, factors = self._factors
+            edges = list(range(0, n_test, _TEST_PIECE)) + [n_test]
+            n_pieces = len(edges) - 1
+            n_workers = _n_workers(2.0 * n * n * n_test)
+            V = np.empty((n, n_test), order="F")
+            V[:] = Ks.T
+            Q = np.empty((m, n_test))
 
-        def block(piece: int) -> None:
-            i, j = divmod(piece, n_pieces)
-            V = np.array(Ks[edges[j]:edges[j + 1]].T, order="F")  # (n, points)
-            _half_solve(self._chol[i].T, V)
-            Q[i, edges[j]:edges[j + 1]] = np.einsum("ij,ij->j", V, V)
+            def rotate(j: int) -> None:
+                apply_q(A, tau, V[:, edges[j]:edges[j + 1]], transpose=True)
 
-        with single_blas_thread():
-            _map_blocks(block, range(m * n_pieces), n_workers)
-            quad = Q.T @ self._A2
+            def solve(piece: int) -> None:
+                i, j = divmod(piece, n_pieces)
+                W = np.array(V[:, edges[j]:edges[j + 1]], order="F")
+                band_solve(factors[i].T, W, half=True)
+                Q[i, edges[j]:edges[j + 1]] = np.einsum("ij,ij->j", W, W)
+
+            with single_blas_thread():
+                _map_blocks(rotate, range(n_pieces), n_workers)
+                _map_blocks(solve, range(m * n_pieces), n_workers)
+                quad = Q.T @ self._A2
+        else:
+            # quad[:, k] = sum_i (P^T K^f)_{ik}^2 ||L_i^{-1} k_*||^2: m triangular
+            # solves (level-3 BLAS), one BLAS thread each, side by side on as
+            # many Python threads as the caller lets BLAS use; when the m solves
+            # do not share out evenly, each is cut into as many pieces of test
+            # points as there are workers
+            F = self._factors
+            n_workers = _n_workers(m * n * n * n_test)
+            n_pieces = 1 if m % n_workers == 0 else min(n_workers, n_test)
+            edges = np.linspace(0, n_test, n_pieces + 1).astype(int)
+            Q = np.empty((m, n_test))
+
+            def block(piece: int) -> None:
+                i, j = divmod(piece, n_pieces)
+                V = np.array(Ks[edges[j]:edges[j + 1]].T, order="F")  # (n, points)
+                _half_solve(F[i].T, V)
+                Q[i, edges[j]:edges[j + 1]] = np.einsum("ij,ij->j", V, V)
+
+            with single_blas_thread():
+                _map_blocks(block, range(m * n_pieces), n_workers)
+                quad = Q.T @ self._A2
         var = np.maximum(np.diag(self.task_covariance_)[None, :] - quad, 0.0)
         return mean, np.sqrt(var) * self._y_scale.std

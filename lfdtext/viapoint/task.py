@@ -9,7 +9,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lfdtext.dmp import DMP, _exact_step_maps
+from lfdtext.dmp import DMP, _exact_step_maps, _lower_toeplitz, _step_response
 from lfdtext.validation import check_array, check_float
 
 __all__ = ["ViapointTask", "ViapointOptimum", "AffineRollout", "cubic_demonstration",
@@ -249,19 +249,14 @@ class ViapointTask:
         tau, a, b, dt = self.tau, self.alpha, self.beta, self.dt
         T = self.n_steps
         Ad, Bd = _exact_step_maps(a, b, tau, dt)
-        # free response of (e, z) = (y - g, z) from (start - g, 0): powers of Ad
-        P = np.empty((T, 2, 2))
-        P[0] = np.eye(2)
-        for k in range(1, T):
-            P[k] = Ad @ P[k - 1]
+        # free response of (e, z) = (y - g, z) from (start - g, 0): powers of
+        # Ad; sample k feels f_j through the impulse response Ad^(k-1-j) Bd
+        P, kernel = _step_response(Ad, Bd, T)  # (T, 2, 2) and (T - 1, 2)
         free = P[:, :, 0]                      # (T, 2): response to e_0 = 1, z_0 = 0
-        kernel = P[:, :, :] @ Bd               # (T, 2): Ad^m Bd
         Ge = np.zeros((T, T))
         Gz = np.zeros((T, T))
-        for m in range(T - 1):                 # sample k feels f_j through Ad^(k-1-j) Bd
-            idx = np.arange(m + 1, T)
-            Ge[idx, idx - m - 1] = kernel[m, 0]
-            Gz[idx, idx - m - 1] = kernel[m, 1]
+        Ge[1:, :-1] = _lower_toeplitz(kernel[:, 0])
+        Gz[1:, :-1] = _lower_toeplitz(kernel[:, 1])
         e0 = self.start - self.goal            # (D,)
         self._y_free = self.goal + free[:, :1] * e0                 # (T, D)
         self._z_free = free[:, 1:] * e0

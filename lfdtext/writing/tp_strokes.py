@@ -42,6 +42,7 @@ pads as frames*, Eqs. (eq-tpw-frames) and (eq-tpw-pad).
 """
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Any, Sequence
 
@@ -51,7 +52,8 @@ from lfdtext.align import dtw_align, resample, resample_arclength
 from lfdtext.base import BaseEstimator, check_is_fitted
 from lfdtext.datasets import load_hanzi_medians
 from lfdtext.mixture import ConvergenceWarning
-from lfdtext.tpgmm import TPGMR, time_frames
+from lfdtext.persistence import json_safe_params, load_model, save_model
+from lfdtext.tpgmm import TPGMM, TPGMR, time_frames
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 from lfdtext.writing.composition import GeneratedCharacter, component_parts
 from lfdtext.writing.strokes import FALLBACKS, STROKE_TYPES, check_strokes, classify_stroke
@@ -414,6 +416,109 @@ class TPStrokeLibrary(BaseEstimator):
             self.counts_[kind] = len(members)
             self.turns_[kind] = _mean_turns(members)
         return self
+
+    # ------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike, *, metadata: dict | None = None) -> None:
+        """Write the fitted library to an ``.npz`` file (no pickle), see :mod:`lfdtext.persistence`.
+
+        Each type's TP-GMM is stored by its weights, per-frame means and
+        covariances; the TP-GMRs are rebuilt from them on :meth:`load`, so
+        the loaded library generates the same strokes.
+
+        Parameters
+        ----------
+        path : str or path-like
+        metadata : dict, optional
+            Plain JSON values stored beside the parameters and returned by
+            :meth:`load` as ``metadata_``.
+        """
+        check_is_fitted(self, "models_")
+        if metadata is not None and not isinstance(metadata, dict):
+            raise TypeError(f"metadata must be a dict of JSON values, got {type(metadata).__name__}")
+        arrays: dict[str, np.ndarray] = {}
+        models: dict[str, dict] = {}
+        for kind, model in self.models_.items():
+            for name, value in model.tpgmm_._state_arrays().items():
+                arrays[f"{kind}.{name}"] = value
+            arrays[f"{kind}.in_idx"] = model.in_idx_
+            models[kind] = {"tpgmr": json_safe_params(model.get_params()),
+                            "tpgmm": json_safe_params(model.tpgmm_.get_params())}
+        params = {"estimator": json_safe_params(self.get_params()),
+                  "kinds": list(self.models_), "counts": dict(self.counts_),
+                  "turns": {k: [float(a), float(b)] for k, (a, b) in self.turns_.items()},
+                  "models": models, "metadata": {} if metadata is None else dict(metadata)}
+        save_model(path, "TPStrokeLibrary", arrays, params)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "TPStrokeLibrary":
+        """Read a library written by :meth:`save`, validating every entry.
+
+        Returns
+        -------
+        TPStrokeLibrary
+            Fitted, with ``metadata_``: the ``metadata`` given to :meth:`save`.
+
+        Raises
+        ------
+        ValueError
+            Naming the file and the problem: unreadable file, another model
+            kind, unknown stroke types, counts or turns that are missing or
+            not numbers, missing or unexpected arrays, or mixture parameters
+            that are not a valid TP-GMM (shapes, weights, covariances).
+        """
+        arrays, params = load_model(path, "TPStrokeLibrary")
+        where = f"path: {str(path)!r}"
+        try:
+            lib = cls(**params["estimator"])
+            kinds, counts, turns = params["kinds"], params["counts"], params["turns"]
+            models, meta = params["models"], params["metadata"]
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"{where}: damaged parameters ({type(exc).__name__}: {exc})") from None
+        if not isinstance(kinds, list) or not kinds or not set(kinds) <= set(STROKE_TYPES) \
+                or len(set(kinds)) != len(kinds):
+            raise ValueError(f"{where}: the stroke kinds must be a non-empty list of distinct "
+                             f"types among {STROKE_TYPES}, got {kinds!r}")
+        if not isinstance(counts, dict) or set(counts) != set(kinds) or not all(
+                isinstance(c, int) and not isinstance(c, bool) and c >= 1
+                for c in counts.values()):
+            raise ValueError(f"{where}: counts must give a positive integer for each kind")
+        if not isinstance(turns, dict) or set(turns) != set(kinds) or not all(
+                isinstance(t, list) and len(t) == 2
+                and all(isinstance(a, (int, float)) and not isinstance(a, bool)
+                        and np.isfinite(a) for a in t) for t in turns.values()):
+            raise ValueError(f"{where}: turns must give two finite angles for each kind")
+        if not isinstance(models, dict) or set(models) != set(kinds):
+            raise ValueError(f"{where}: the model parameters must be given for each kind")
+        if not isinstance(meta, dict):
+            raise ValueError(f"{where}: metadata must be a JSON object")
+        state = ("weights", "means", "covariances", "n_iter", "converged", "lower_bound")
+        expected = {f"{k}.{name}" for k in kinds for name in state + ("in_idx",)}
+        if set(arrays) != expected:
+            raise ValueError(f"{where}: arrays {sorted(set(arrays) ^ expected)} are missing "
+                             "or unexpected")
+        lib.models_, lib.counts_, lib.turns_ = {}, {}, {}
+        for kind in kinds:
+            try:
+                parts = {name: arrays[f"{kind}.{name}"] for name in state}
+                # checks shapes, weights and covariances (the model is discarded)
+                TPGMM.from_parameters(parts["weights"], parts["means"], parts["covariances"])
+                tp = TPGMM._from_state(parts, models[kind]["tpgmm"])
+                in_idx, d = arrays[f"{kind}.in_idx"], tp.n_features_in_
+                if in_idx.ndim != 1 or in_idx.dtype.kind not in "iu" or not 0 < in_idx.size < d \
+                        or len(set(in_idx.tolist())) != in_idx.size \
+                        or not np.all((in_idx >= 0) & (in_idx < d)):
+                    raise ValueError(f"in_idx must be fewer than {d} distinct columns in "
+                                     f"0..{d - 1}, got {in_idx.tolist()}")
+                model = TPGMR(**models[kind]["tpgmr"])
+                model._setup(tp, in_idx)
+            except (KeyError, TypeError, ValueError) as exc:
+                raise ValueError(f"{where}: the model of {kind!r} is damaged "
+                                 f"({type(exc).__name__}: {exc})") from None
+            lib.models_[kind] = model
+            lib.counts_[kind] = counts[kind]
+            lib.turns_[kind] = (float(turns[kind][0]), float(turns[kind][1]))
+        lib.metadata_ = dict(meta)
+        return lib
 
     def model_for(self, kind: str) -> tuple[str, TPGMR]:
         """The type used for ``kind`` (itself, or the nearest taught one) and its model."""
