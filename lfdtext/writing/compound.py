@@ -236,7 +236,7 @@ class StrokePieces:
 
 
 def split_stroke(points: Any, *, scale: float = 60.0, threshold: float = 45.0,
-                 coarse: float = 2.5, dab: float = 0.15, dab_scales: float = 2.5) -> StrokePieces:
+                 coarse: float = 2.5, dab: float = 0.15, dab_scales: float = 1.5) -> StrokePieces:
     """Cut a stroke at its corners (:func:`find_corners`) and tell whether it ends in a hook.
 
     Corners are looked for at two scales: sharp ones over ``scale``, then,
@@ -255,8 +255,15 @@ def split_stroke(points: Any, *, scale: float = 60.0, threshold: float = 45.0,
         A first piece shorter than ``dab`` times the stroke's length and
         shorter than ``dab_scales * scale`` is the brush's entry, not a piece
         of its own: its corner is dropped.
-    dab_scales : float, default 2.5
-        The longest entry dab, in units of ``scale`` (>= 0).
+    dab_scales : float, default 1.5
+        The longest entry dab, in units of ``scale`` (>= 0). Over the 3,500
+        most common characters, the first pieces that the two conditions
+        above let through fall into two groups: 4,252 presses down and to the
+        right (the brush's touch-down), 99 % of them shorter than 79 glyph
+        units, and 72 level ones (the 横 with which a narrow 月 begins its
+        horizontal-fold-hook, as in 服), half of them longer than 117. At
+        1.5 windows (90 units) 3 of the presses are cut off as pieces and 10
+        of the level ones are merged; at 2.5 all 72 level ones were merged.
 
     Returns
     -------
