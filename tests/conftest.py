@@ -81,3 +81,18 @@ def dense_multitask():
         return mean, np.sqrt(var), lml, C
 
     return f
+
+
+@pytest.fixture
+def like_dense(dense_multitask):
+    """``check(model, X, Y, Xt, ls, Kf, noise, atol=, lml_atol=)``: a fitted ``MultiTaskGP``'s
+    mean, std and log marginal likelihood against the dense oracle ``dense_multitask``."""
+
+    def check(model, X, Y, Xt, ls, Kf, noise, *, atol=1e-10, lml_atol=1e-9):
+        mean, std = model.predict(Xt, return_std=True)
+        m2, s2, lml, _ = dense_multitask(X, Y, Xt, ls, Kf, noise)
+        np.testing.assert_allclose(mean, m2, atol=atol, rtol=0)
+        np.testing.assert_allclose(std, s2, atol=atol, rtol=0)
+        assert model.log_marginal_likelihood_ == pytest.approx(lml, abs=lml_atol)
+
+    return check

@@ -169,7 +169,7 @@ def test_multitask_gradient_matches_finite_differences():
 
 
 # --------------------------------------------------------------------------- multi-task vs dense
-def test_multitask_matches_dense_kronecker(dense_multitask):
+def test_multitask_matches_dense_kronecker(like_dense):
     X, Y = _data(n=30, seed=9)
     Xt = np.random.default_rng(1).normal(size=(15, 3))
     ls = np.array([0.8, 1.4, 1.1])
@@ -178,11 +178,7 @@ def test_multitask_matches_dense_kronecker(dense_multitask):
     noise = np.array([0.01, 0.05, 0.002])
     mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
                      optimize=False, normalize=False).fit(X, Y)
-    m1, s1 = mt.predict(Xt, return_std=True)
-    m2, s2, lml, _ = dense_multitask(X, Y, Xt, ls, Kf, noise)
-    np.testing.assert_allclose(m1, m2, atol=1e-8, rtol=0)
-    np.testing.assert_allclose(s1, s2, atol=1e-8, rtol=0)
-    assert mt.log_marginal_likelihood_ == pytest.approx(lml, abs=1e-8)
+    like_dense(mt, X, Y, Xt, ls, Kf, noise, atol=1e-8, lml_atol=1e-8)
 
 
 def test_multitask_objective_matches_dense_likelihood(dense_multitask):

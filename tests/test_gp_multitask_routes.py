@@ -43,28 +43,21 @@ def test_factors_reproduce_blocks_and_dense_inverse(dense_multitask):
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-def test_predictions_match_dense_route(threads, dense_multitask):
+def test_predictions_match_dense_route(threads, like_dense):
     X, Y, Xt, ls, Kf, noise = _problem(seed=1)
     with threadpool_limits(threads, user_api="blas"):
         mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
                          optimize=False, normalize=False).fit(X, Y)
-        mean, std = mt.predict(Xt, return_std=True)
-    m2, s2, lml, _ = dense_multitask(X, Y, Xt, ls, Kf, noise)
-    np.testing.assert_allclose(mean, m2, atol=1e-10, rtol=0)
-    np.testing.assert_allclose(std, s2, atol=1e-10, rtol=0)
-    assert mt.log_marginal_likelihood_ == pytest.approx(lml, abs=1e-9)
+        like_dense(mt, X, Y, Xt, ls, Kf, noise)
 
 
-def test_rank_deficient_task_covariance_matches_dense_route(dense_multitask):
+def test_rank_deficient_task_covariance_matches_dense_route(like_dense):
     # K^f of rank 2 among 4 tasks: two rotated blocks are the identity
     X, Y, Xt, ls, Kf, noise = _problem(seed=2, rank=2)
-    mt = MultiTaskGP(length_scale=ls, task_covariance=Kf + 1e-12 * np.eye(4),
+    Kf = Kf + 1e-12 * np.eye(4)
+    mt = MultiTaskGP(length_scale=ls, task_covariance=Kf,
                      noise_variance=noise, optimize=False, normalize=False).fit(X, Y)
-    mean, std = mt.predict(Xt, return_std=True)
-    m2, s2, lml, _ = dense_multitask(X, Y, Xt, ls, Kf + 1e-12 * np.eye(4), noise)
-    np.testing.assert_allclose(mean, m2, atol=1e-10, rtol=0)
-    np.testing.assert_allclose(std, s2, atol=1e-10, rtol=0)
-    assert mt.log_marginal_likelihood_ == pytest.approx(lml, abs=1e-8)
+    like_dense(mt, X, Y, Xt, ls, Kf, noise, lml_atol=1e-8)
 
 
 def test_learned_model_conditions_like_dense_route(dense_multitask):
@@ -117,18 +110,14 @@ def test_blocks_give_the_same_bits_whatever_the_number_of_workers():
 
 
 @pytest.mark.parametrize("m", [3, 11])
-def test_eigen_route_matches_dense_route(m, monkeypatch, dense_multitask):
+def test_eigen_route_matches_dense_route(m, monkeypatch, like_dense):
     # force the eigendecomposition of K^x whatever the number of tasks
     monkeypatch.setattr(multitask, "_conditioning_route", lambda n, m: "eigen")
     X, Y, Xt, ls, Kf, noise = _problem(n=35, m=m, seed=8)
     mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
                      optimize=False, normalize=False).fit(X, Y)
     assert mt._route == "eigen"
-    mean, std = mt.predict(Xt, return_std=True)
-    m2, s2, lml, _ = dense_multitask(X, Y, Xt, ls, Kf, noise)
-    np.testing.assert_allclose(mean, m2, atol=1e-10, rtol=0)
-    np.testing.assert_allclose(std, s2, atol=1e-10, rtol=0)
-    assert mt.log_marginal_likelihood_ == pytest.approx(lml, abs=1e-9)
+    like_dense(mt, X, Y, Xt, ls, Kf, noise)
 
 
 def _small_bands(monkeypatch, width=6):
@@ -141,7 +130,7 @@ def _small_bands(monkeypatch, width=6):
 
 @pytest.mark.parametrize("m, rank, n_test", [(4, None, 17), (7, None, 1), (11, None, 23),
                                               (5, 2, 12)])
-def test_band_route_matches_dense_route(m, rank, n_test, monkeypatch, dense_multitask):
+def test_band_route_matches_dense_route(m, rank, n_test, monkeypatch, like_dense):
     _small_bands(monkeypatch)
     X, Y, Xt, ls, Kf, noise = _problem(n=45, m=m, seed=11, rank=rank, n_test=n_test)
     if rank:
@@ -149,11 +138,7 @@ def test_band_route_matches_dense_route(m, rank, n_test, monkeypatch, dense_mult
     mt = MultiTaskGP(length_scale=ls, task_covariance=Kf, noise_variance=noise,
                      optimize=False, normalize=False).fit(X, Y)
     assert mt._route == "band"
-    mean, std = mt.predict(Xt, return_std=True)
-    m2, s2, lml, _ = dense_multitask(X, Y, Xt, ls, Kf, noise)
-    np.testing.assert_allclose(mean, m2, atol=1e-10, rtol=0)
-    np.testing.assert_allclose(std, s2, atol=1e-10, rtol=0)
-    assert mt.log_marginal_likelihood_ == pytest.approx(lml, abs=1e-8)
+    like_dense(mt, X, Y, Xt, ls, Kf, noise, lml_atol=1e-8)
 
 
 def test_band_factors_reproduce_every_block(monkeypatch):

@@ -18,7 +18,13 @@ eigendecompositions ``K^x = U_x L_x U_x^T`` and
     C = (D^{1/2} U_f \\otimes U_x)(L_f \\otimes L_x + I)(D^{1/2} U_f \\otimes U_x)^T,
 
 so solves, log-determinants and gradients cost ``O(n^3 + n^2 m + m^3)``
-instead of ``O(n^3 m^3)``; the ``nm x nm`` matrix is never formed.
+instead of ``O(n^3 m^3)``; the ``nm x nm`` matrix is never formed. The
+hyperparameter search uses this eigendecomposition (its gradient needs
+``U_x``); conditioning on the data at the learned hyperparameters needs only
+the blocks ``lf_i K^x + I`` of the rotated basis, and from four tasks on
+gets them from one orthogonal reduction of ``K^x`` to a band matrix, which
+costs less than the eigendecomposition and runs at the rate of matrix
+products.
 
 :class:`LGPR` is the local GP regression of Nguyen-Tuong, Seeger and Peters:
 local GPs allocated by a kernel-activation threshold, each with its own

@@ -57,9 +57,8 @@ def _sy2sb():
             library = ctypes.CDLL(info["filepath"])
         except OSError:
             continue
-        # scipy's own OpenBLAS prefixes its symbols with "scipy_"; the
-        # 8-byte-integer build that numpy ships adds a "64_" suffix, which is
-        # not looked for: its integers would be read from the wrong width
+        # scipy's own OpenBLAS prefixes its symbols with "scipy_" (the build
+        # that numpy ships adds a "64_" suffix as well and is not needed)
         for name in ("scipy_dsytrd_sy2sb_", "dsytrd_sy2sb_"):
             routine = getattr(library, name, None)
             if routine is not None:

@@ -149,10 +149,12 @@ def _band_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, Y: np.ndarr
     ``4/3 n^3`` flops in level-3 BLAS), every block is
     ``Q (lf_i B + I) Q^T``: one reduction serves all ``m`` blocks, and each
     block costs a banded Cholesky factorisation (``n kd^2`` flops) instead
-    of a dense one (``n^3 / 3``). From ``m = 4`` tasks on that is fewer
-    flops than the ``m`` dense factorisations, and unlike the
-    eigendecomposition of ``Kx`` the reduction runs at the rate of matrix
-    products. Book: chapter *Multi-task GP regression for inverse
+    of a dense one (``n^3 / 3``). At ``m = 4`` tasks that is as many flops
+    as the ``m`` dense factorisations, and fewer from ``m = 5`` on; unlike
+    the eigendecomposition of ``Kx`` the reduction runs at the rate of
+    matrix products. Measured on one thread (n = 300 to 1000, mean and mean
+    + std for 200 test points), this route was as fast as the dense
+    factorisations or faster from four tasks on, and slower with three. Book: chapter *Multi-task GP regression for inverse
     dynamics*, eq. (eq-mt-band).
 
     Returns ``lf, P, (A, tau, factors), beta, logdet``: ``A`` and ``tau``
