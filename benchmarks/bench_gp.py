@@ -201,13 +201,12 @@ def _blocks_factor_seconds(X, ls, Kf, noise) -> float:
     """Wall time of the ``m`` block factorisations alone, spread as ``MultiTaskGP.fit`` spreads them."""
     from lfdtext._threads import single_blas_thread
     from lfdtext.gp._common import _map_blocks, _potrf
-    from lfdtext.gp.multitask import _n_workers
+    from lfdtext.gp.multitask import _n_workers, _task_rotation
     from lfdtext.kernels import se_ard
 
     m, n = len(Kf), len(X)
     Kx = se_ard(X, X, ls)
-    s = 1.0 / np.sqrt(noise)
-    lf = np.maximum(np.linalg.eigvalsh(s[:, None] * Kf * s[None, :]), 0.0)
+    lf, _ = _task_rotation(Kf, noise)
     F = np.empty((m, n, n))
     for i in range(m):
         np.multiply(Kx, lf[i], out=F[i])

@@ -34,7 +34,7 @@ from typing import Any, Callable, Iterator, TypeVar
 
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["blas_thread_count", "single_blas_thread", "with_single_blas_thread"]
+__all__ = ["blas_library_paths", "blas_thread_count", "single_blas_thread", "with_single_blas_thread"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -83,6 +83,12 @@ def _restore(saved: list[tuple[Any, int]]) -> None:
     for c, n in saved:
         if n is not None and n != 1:
             _set_threads(c, n)
+
+
+def blas_library_paths() -> list[str]:
+    """File paths of the loaded BLAS libraries, in the order threadpoolctl found them."""
+    shared, per_thread = _blas_pools()
+    return [c.filepath for c in shared + per_thread]
 
 
 def blas_thread_count() -> int:

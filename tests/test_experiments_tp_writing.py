@@ -283,7 +283,7 @@ def test_tp_library_load_refuses_damaged_files(tmp_path):
         save_model(p, "TPStrokeLibrary", arrays, params)
         return p
 
-    missing = {k: v for k, v in arrays.items() if k != "vertical.means"}
+    missing = {k: v for k, v in arrays.items() if k != "vertical.tpgmm_means"}
     with pytest.raises(ValueError, match="missing or unexpected"):
         TPStrokeLibrary.load(damaged("missing", arrays=missing))
     with pytest.raises(ValueError, match="stroke kinds"):
@@ -295,7 +295,7 @@ def test_tp_library_load_refuses_damaged_files(tmp_path):
         TPStrokeLibrary.load(damaged("turns", params=dict(
             params, turns={"horizontal": [0.0], "vertical": [0.0, 1.0]})))
     bad_cov = dict(arrays)
-    bad_cov["vertical.covariances"] = -arrays["vertical.covariances"]
+    bad_cov["vertical.tpgmm_covariances"] = -arrays["vertical.tpgmm_covariances"]
     with pytest.raises(ValueError, match="model of 'vertical' is damaged"):
         TPStrokeLibrary.load(damaged("cov", arrays=bad_cov))
     bad_idx = dict(arrays)

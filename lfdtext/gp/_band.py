@@ -13,8 +13,9 @@ matrix: one reduction instead of ``m`` Cholesky factorisations of
 ``n x n`` matrices.
 
 scipy does not wrap ``dsytrd_sy2sb``; it is looked up by name in the BLAS
-libraries that numpy and scipy have loaded (as threadpoolctl lists them),
-and :func:`band_reduction_available` says whether it was found. The other
+libraries that numpy and scipy have loaded
+(``lfdtext._threads.blas_library_paths``), and
+:func:`band_reduction_available` says whether it was found. The other
 routines are the ones scipy publishes in ``scipy.linalg.cython_lapack``,
 called through :func:`~lfdtext.gp._common._routine` so that they release
 the GIL.
@@ -33,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from lfdtext._threads import blas_library_paths
 from lfdtext.gp._common import _fortran_matrix, _int, _routine
 
 __all__: list[str] = []
@@ -48,13 +50,9 @@ def _int64(value: int) -> Any:
 @functools.cache
 def _sy2sb():
     """``dsytrd_sy2sb`` from a loaded BLAS library, or ``None`` if none exports it."""
-    from threadpoolctl import threadpool_info
-
-    for info in threadpool_info():
-        if info.get("user_api") != "blas" or not info.get("filepath"):
-            continue
+    for path in blas_library_paths():
         try:
-            library = ctypes.CDLL(info["filepath"])
+            library = ctypes.CDLL(path)
         except OSError:
             continue
         # scipy's own OpenBLAS prefixes its symbols with "scipy_" (the build

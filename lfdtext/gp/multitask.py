@@ -154,8 +154,9 @@ def _band_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, Y: np.ndarr
     the eigendecomposition of ``Kx`` the reduction runs at the rate of
     matrix products. Measured on one thread (n = 300 to 1000, mean and mean
     + std for 200 test points), this route was as fast as the dense
-    factorisations or faster from four tasks on, and slower with three. Book: chapter *Multi-task GP regression for inverse
-    dynamics*, eq. (eq-mt-band).
+    factorisations or faster from four tasks on, and slower with three.
+    Book: chapter *Multi-task GP regression for inverse dynamics*,
+    eq. (eq-mt-band).
 
     Returns ``lf, P, (A, tau, factors), beta, logdet``: ``A`` and ``tau``
     hold ``Q`` (``A`` is ``Kx`` itself when ``overwrite_kx``),
@@ -476,9 +477,10 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
         with single_blas_thread():
             Kx = se_ard(Xs, Xs, ls)
             if route == "band":
+                kd = _band_width(n)
                 lf, P, factors, beta, logdet = _band_factors(
-                    Kx, Kf, noise, Ys, kd=_band_width(n), overwrite_kx=True,
-                    n_workers=_n_workers(m * n * _band_width(n) ** 2))
+                    Kx, Kf, noise, Ys, kd=kd, overwrite_kx=True,
+                    n_workers=_n_workers(m * n * kd ** 2))
                 self._alpha = beta @ P.T
             elif route == "eigen":
                 lx, Ux, lf, P, S = _kron_factors(Kx, Kf, noise, overwrite_kx=True)

@@ -314,11 +314,13 @@ class TPGMM(BaseEstimator):
         return GMM.from_parameters(self.weights_, self.means_[p], self.covariances_[p])
 
     # ------------------------------------------------------------ persistence
+    #: names of the arrays of :meth:`_state_arrays`
+    _STATE_NAMES = ("weights", "means", "covariances", "n_iter", "converged", "lower_bound")
+
     def _state_arrays(self) -> dict[str, np.ndarray]:
-        return {"weights": self.weights_, "means": self.means_,
-                "covariances": self.covariances_, "n_iter": np.array(self.n_iter_),
-                "converged": np.array(self.converged_),
-                "lower_bound": np.array(self.lower_bound_)}
+        return dict(zip(self._STATE_NAMES, (
+            self.weights_, self.means_, self.covariances_, np.array(self.n_iter_),
+            np.array(self.converged_), np.array(self.lower_bound_))))
 
     @classmethod
     def _from_state(cls, arrays, params, prefix: str = "") -> "TPGMM":

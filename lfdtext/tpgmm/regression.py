@@ -294,25 +294,55 @@ class TPGMR(BaseEstimator):
         return tr / tr.sum(axis=1, keepdims=True)
 
     # ------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to a plain ``.npz``."""
+    #: names of the arrays of :meth:`_state`
+    _STATE_NAMES = tuple("tpgmm_" + name for name in TPGMM._STATE_NAMES) + ("in_idx",)
+
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The fitted model as arrays (named :attr:`_STATE_NAMES`) and JSON parameters."""
         check_is_fitted(self, "tpgmm_")
         arrays = {"tpgmm_" + k: v for k, v in self.tpgmm_._state_arrays().items()}
         arrays["in_idx"] = self.in_idx_
         params = self.get_params()
         params["in_dims"] = self.in_idx_.tolist()
-        save_model(path, "TPGMR", arrays, {"estimator": json_safe_params(params),
-                                           "tpgmm": json_safe_params(self.tpgmm_.get_params())})
+        return arrays, {"estimator": json_safe_params(params),
+                        "tpgmm": json_safe_params(self.tpgmm_.get_params())}
+
+    @classmethod
+    def _from_state(cls, arrays: dict[str, np.ndarray], params: dict[str, Any],
+                    prefix: str = "") -> "TPGMR":
+        """The model written by :meth:`_state` (arrays named ``prefix + name``).
+
+        Raises ``KeyError`` or ``TypeError`` for missing entries and
+        ``ValueError`` for mixture parameters that are not a valid TP-GMM
+        (shapes, weights, covariances) or input columns that are not
+        distinct columns leaving at least one output.
+        """
+        parts = {name: arrays[prefix + "tpgmm_" + name] for name in TPGMM._STATE_NAMES}
+        # checks shapes, weights and covariances (the model is discarded)
+        TPGMM.from_parameters(parts["weights"], parts["means"], parts["covariances"])
+        tp = TPGMM._from_state(parts, params["tpgmm"])
+        in_idx, d = arrays[prefix + "in_idx"], tp.n_features_in_
+        if in_idx.ndim != 1 or in_idx.dtype.kind not in "iu" or not 0 < in_idx.size < d \
+                or len(set(in_idx.tolist())) != in_idx.size \
+                or not np.all((in_idx >= 0) & (in_idx < d)):
+            raise ValueError(f"in_idx must be fewer than {d} distinct columns in "
+                             f"0..{d - 1}, got {in_idx.tolist()}")
+        model = cls(**params["estimator"])
+        model._setup(tp, in_idx)
+        return model
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the fitted model to a plain ``.npz``."""
+        arrays, params = self._state()
+        save_model(path, "TPGMR", arrays, params)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "TPGMR":
         """Read a model written by :meth:`save`."""
         arrays, params = load_model(path, "TPGMR")
         try:
-            tp = TPGMM._from_state(arrays, params["tpgmm"], prefix="tpgmm_")
-            model = cls(**params["estimator"])
-            in_idx = arrays["in_idx"]
+            return cls._from_state(arrays, params)
         except (KeyError, TypeError) as exc:
             raise ValueError(f"path: {path!r} is an incomplete TPGMR file ({exc!r})") from None
-        model._setup(tp, in_idx)
-        return model
+        except ValueError as exc:
+            raise ValueError(f"path: {path!r} is a damaged TPGMR file ({exc})") from None

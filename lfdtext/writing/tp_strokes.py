@@ -53,7 +53,7 @@ from lfdtext.base import BaseEstimator, check_is_fitted
 from lfdtext.datasets import load_hanzi_medians
 from lfdtext.mixture import ConvergenceWarning
 from lfdtext.persistence import json_safe_params, load_model, save_model
-from lfdtext.tpgmm import TPGMM, TPGMR, time_frames
+from lfdtext.tpgmm import TPGMR, time_frames
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 from lfdtext.writing.composition import GeneratedCharacter, component_parts
 from lfdtext.writing.strokes import FALLBACKS, STROKE_TYPES, check_strokes, classify_stroke
@@ -438,11 +438,8 @@ class TPStrokeLibrary(BaseEstimator):
         arrays: dict[str, np.ndarray] = {}
         models: dict[str, dict] = {}
         for kind, model in self.models_.items():
-            for name, value in model.tpgmm_._state_arrays().items():
-                arrays[f"{kind}.{name}"] = value
-            arrays[f"{kind}.in_idx"] = model.in_idx_
-            models[kind] = {"tpgmr": json_safe_params(model.get_params()),
-                            "tpgmm": json_safe_params(model.tpgmm_.get_params())}
+            state, models[kind] = model._state()
+            arrays.update({f"{kind}.{name}": value for name, value in state.items()})
         params = {"estimator": json_safe_params(self.get_params()),
                   "kinds": list(self.models_), "counts": dict(self.counts_),
                   "turns": {k: [float(a), float(b)] for k, (a, b) in self.turns_.items()},
@@ -491,26 +488,14 @@ class TPStrokeLibrary(BaseEstimator):
             raise ValueError(f"{where}: the model parameters must be given for each kind")
         if not isinstance(meta, dict):
             raise ValueError(f"{where}: metadata must be a JSON object")
-        state = ("weights", "means", "covariances", "n_iter", "converged", "lower_bound")
-        expected = {f"{k}.{name}" for k in kinds for name in state + ("in_idx",)}
+        expected = {f"{k}.{name}" for k in kinds for name in TPGMR._STATE_NAMES}
         if set(arrays) != expected:
             raise ValueError(f"{where}: arrays {sorted(set(arrays) ^ expected)} are missing "
                              "or unexpected")
         lib.models_, lib.counts_, lib.turns_ = {}, {}, {}
         for kind in kinds:
             try:
-                parts = {name: arrays[f"{kind}.{name}"] for name in state}
-                # checks shapes, weights and covariances (the model is discarded)
-                TPGMM.from_parameters(parts["weights"], parts["means"], parts["covariances"])
-                tp = TPGMM._from_state(parts, models[kind]["tpgmm"])
-                in_idx, d = arrays[f"{kind}.in_idx"], tp.n_features_in_
-                if in_idx.ndim != 1 or in_idx.dtype.kind not in "iu" or not 0 < in_idx.size < d \
-                        or len(set(in_idx.tolist())) != in_idx.size \
-                        or not np.all((in_idx >= 0) & (in_idx < d)):
-                    raise ValueError(f"in_idx must be fewer than {d} distinct columns in "
-                                     f"0..{d - 1}, got {in_idx.tolist()}")
-                model = TPGMR(**models[kind]["tpgmr"])
-                model._setup(tp, in_idx)
+                model = TPGMR._from_state(arrays, models[kind], prefix=f"{kind}.")
             except (KeyError, TypeError, ValueError) as exc:
                 raise ValueError(f"{where}: the model of {kind!r} is damaged "
                                  f"({type(exc).__name__}: {exc})") from None
