@@ -1,8 +1,8 @@
 # lfdtext: two entry points, both idempotent on a fresh Debian machine.
 #   make book   set up .venv, execute every notebook, render _build/html
-#   make test   set up .venv; unit tests and the strict book build (executes
-#               every notebook once) side by side; per-chapter checks of the
-#               executed notebooks; browser check
+#   make test   set up .venv; unit tests, the strict book build (executes
+#               every notebook once) and the wheel check side by side;
+#               per-chapter checks of the executed notebooks; browser check
 SHELL := /bin/bash
 PYTHON ?= python3.11
 VENV := .venv
@@ -17,7 +17,7 @@ export PYDEVD_DISABLE_FILE_VALIDATION := 1
 # threaded OpenBLAS slows down on a two-core machine
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: all book test unit nbval book-strict executed browser bench sysdeps venv clean
+.PHONY: all book test unit nbval book-strict executed browser wheel-check bench sysdeps venv clean
 
 all: book
 
@@ -25,7 +25,7 @@ all: book
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[book,test]"
+	$(PY) -m pip install --quiet -e ".[book,test,robot,plot,fast,cluster]"
 	$(PY) -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (lfdtext)" >/dev/null
 	@touch $@
 
@@ -53,10 +53,11 @@ book: sysdeps $(STAMP)
 
 # --- tests -------------------------------------------------------------------
 # The unit tests and the strict build are independent and each runs on one
-# core (one BLAS thread), so they run side by side; the per-chapter checks and
+# core (one BLAS thread), so they run side by side; the wheel check (mostly
+# waiting on pip, at low priority) runs beside them; the per-chapter checks and
 # the browser check read the build and follow it.
 test: sysdeps $(STAMP)
-	$(MAKE) --no-print-directory -j2 --output-sync=target unit book-strict
+	$(MAKE) --no-print-directory -j3 --output-sync=target unit book-strict wheel-check
 	$(MAKE) --no-print-directory executed browser
 
 unit:
@@ -79,6 +80,12 @@ executed:
 
 browser:
 	$(PY) -m pytest tests/browser -q -p no:cacheprovider
+
+# The package as a user installs it: build the sdist and wheel, twine check,
+# install into a clean venv outside the repository (core dependencies, then
+# the extra robot; wheels from _build/wheelhouse, filled once) and run there.
+wheel-check: $(STAMP)
+	nice -n 10 $(PY) tests/wheel/check_wheel.py
 
 # every benchmark runs twice: in the user's default environment (the global
 # OPENBLAS_NUM_THREADS=1 above is removed unless the user set it) and under one thread

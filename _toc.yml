@@ -29,6 +29,7 @@ parts:
       - file: notebooks/writing_segmentation
       - file: notebooks/dmp_strokes
       - file: notebooks/writing_new_characters
+      - file: book/recorder
   - caption: "Part V: Task-parameterised models"
     numbered: true
     chapters:

@@ -429,7 +429,7 @@ def _sarcos_draw(X, Y, pool, test, joints, n, draw, box):
 
 
 def bench_sarcos(joints: list[int], n: int, draws: int = 1) -> list[Figure]:
-    from lfdtext.experiments.multitask_gp import sarcos_split
+    from lfdtext.datasets import sarcos_split
 
     X, Y, pool, test = sarcos_split()
     box = (1e-5, 1e5)

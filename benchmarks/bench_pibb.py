@@ -99,7 +99,7 @@ def main() -> list[Figure]:
                               None, "sessions/s"))
     assert all(a["final_cost"] == b["final_cost"] for a, b in zip(rows[1], rows[2]))
 
-    for covar_update in ("decay", "fixed", "pibb"):
+    for covar_update in ("decay", "fixed", "printed"):
         costs = reference_demo_costs(covar_update, 10)
         ref = REFERENCE.get(covar_update)
         note = f" (reference {ref})" if ref is not None else " (eq 24)"

@@ -24,11 +24,8 @@ from timing import Figure, best_of_pair, print_figures
 
 from lfdtext import GMM
 from lfdtext.mixture import ConvergenceWarning
+from lfdtext.planar import rotation_2d
 from lfdtext.tpgmm import TPGMM, TPGMR, local_views, time_frames
-
-
-def _rot(a: float) -> np.ndarray:
-    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
 
 
 def _reaching(n_demos: int, n_steps: int, seed: int = 0):
@@ -41,10 +38,10 @@ def _reaching(n_demos: int, n_steps: int, seed: int = 0):
     for _ in range(n_demos):
         a0, a1 = rng.uniform(-np.pi, np.pi, 2)
         p0, p1 = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2) + [3.0, 0.0]
-        y = (np.outer(h0, p0) + np.outer(h1, p1) + np.outer(g0, _rot(a0)[:, 0])
-             + np.outer(g1, _rot(a1)[:, 0]) + 0.01 * rng.normal(size=(n_steps, 2)))
+        y = (np.outer(h0, p0) + np.outer(h1, p1) + np.outer(g0, rotation_2d(a0)[:, 0])
+             + np.outer(g1, rotation_2d(a1)[:, 0]) + 0.01 * rng.normal(size=(n_steps, 2)))
         X.append(np.column_stack([t, y]))
-        Af, bf = time_frames(np.array([_rot(a0), _rot(a1)]), np.array([p0, p1]))
+        Af, bf = time_frames(np.array([rotation_2d(a0), rotation_2d(a1)]), np.array([p0, p1]))
         A.append(Af)
         b.append(bf)
     return t, np.array(X), np.array(A), np.array(b)

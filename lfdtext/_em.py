@@ -21,18 +21,19 @@ responsibilities (the estimators (24)-(26) of Chatzis et al., 2012).
 """
 from __future__ import annotations
 
-import os
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from lfdtext.base import (BaseEstimator, DensityMixin, check_has_features, check_is_fitted,
-                          check_n_features)
-from lfdtext.gaussian import _log_gaussian_prec, _precision_cholesky, cholesky_factors
-from lfdtext.persistence import json_safe_params, load_model, save_model
-from lfdtext.validation import check_array, check_float, check_int, check_random_state
+from lfdtext.base import (BaseEstimator, DensityMixin, SaveLoadMixin, check_has_features,
+                          check_is_fitted, check_n_features)
+from lfdtext.gaussian import (_log_gaussian_prec, _precision_cholesky, cholesky_factors,
+                              normalise_log_rows)
+from lfdtext.persistence import SavedState, check_spd, check_weights, json_safe_params
+from lfdtext.validation import (check_array, check_float, check_int, check_magnitude,
+                                check_random_state)
 
 __all__ = ["BaseMixture", "ConvergenceWarning", "mixture_parameters"]
 
@@ -187,7 +188,7 @@ class _Run:
 
 
 # ---------------------------------------------------------------- the base
-class BaseMixture(DensityMixin, BaseEstimator):
+class BaseMixture(SaveLoadMixin, DensityMixin, BaseEstimator):
     """Base of the Gaussian mixtures: EM loop, restarts, checks, persistence.
 
     Not used directly; see :class:`lfdtext.mixture.GMM` and :class:`lfdtext.quantum.QGMM`.
@@ -224,6 +225,19 @@ class BaseMixture(DensityMixin, BaseEstimator):
         """``log pi_k + log N(x_n | mu_k, Sigma_k)`` of a checked ``X``; (N, K)."""
         return (_log_gaussian_prec(X, self.means_, self.precisions_cholesky_)
                 + np.log(self.weights_))
+
+    def _log_posterior(self, X: np.ndarray, log_prob: np.ndarray) -> np.ndarray:
+        """Normalised rows of the weighted log-densities ``log_prob`` of ``X``.
+
+        A point so far away that every density underflows goes wholly to
+        the component nearest in Mahalanobis distance, the limit of the
+        posterior (:func:`lfdtext.gaussian.normalise_log_rows`).
+        """
+        prec = self.precisions_cholesky_
+        with np.errstate(divide="ignore"):
+            log_w = np.log(self.weights_)
+        return normalise_log_rows(log_prob, X, prec,
+                                  np.einsum("kd,kde->ke", self.means_, prec), log_w)
 
     def _em_run(self, X: np.ndarray, k: int, rng: np.random.Generator, init: str,
                 max_iter: int, tol: float, reg: float) -> _Run:
@@ -263,6 +277,7 @@ class BaseMixture(DensityMixin, BaseEstimator):
         X = check_array(X, "X", ndim=2)
         n = X.shape[0]
         check_has_features(X)
+        check_magnitude(X, "X")
         with np.errstate(over="ignore", invalid="ignore"):
             spread = np.sum((X - X.mean(axis=0)) ** 2)
         if not np.isfinite(spread):
@@ -392,7 +407,10 @@ class BaseMixture(DensityMixin, BaseEstimator):
         return int(self.weights_.shape[0])
 
     # ------------------------------------------------------------ persistence
+    _fitted_attribute = "weights_"
+
     def _state_arrays(self) -> dict[str, np.ndarray]:
+        """The fitted arrays (also saved, under a prefix, inside a GMR's file)."""
         return {
             "weights": self.weights_,
             "means": self.means_,
@@ -402,73 +420,27 @@ class BaseMixture(DensityMixin, BaseEstimator):
             "lower_bound": np.array(self.lower_bound_),
         }
 
-    def _restore_extra(self, arrays: dict[str, np.ndarray], prefix: str) -> None:
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        return self._state_arrays(), json_safe_params(self.get_params())
+
+    def _restore_extra(self, state: SavedState) -> None:
         """Restore subclass attributes written by ``_state_arrays`` (none by default)."""
 
     @classmethod
-    def _from_state(cls, arrays: dict[str, np.ndarray], params: dict[str, Any],
-                    prefix: str = "") -> "BaseMixture":
+    def _from_state(cls, state: SavedState) -> "BaseMixture":
         """Rebuild a model from saved arrays, validating them as ``fit`` validates data.
 
         Raises ValueError (without the file name; :meth:`load` adds it).
         """
-        if not isinstance(params, dict):
-            raise ValueError("the parameter header is not a JSON object")
-        try:
-            model = cls(**params)
-        except TypeError as exc:
-            raise ValueError(f"the parameter header does not fit {cls.__name__}: {exc}") from None
-        missing = [prefix + n for n in ("weights", "means", "covariances", "n_iter",
-                                        "converged", "lower_bound") if prefix + n not in arrays]
-        if missing:
-            raise ValueError(f"arrays missing: {missing}")
-        w, mu, cov = mixture_parameters(arrays[prefix + "weights"], arrays[prefix + "means"],
-                                        arrays[prefix + "covariances"], tidy=False)
-        if model.n_components != w.shape[0]:
-            raise ValueError(f"the header's n_components={model.n_components!r} disagrees with "
-                             f"the {w.shape[0]} saved weights")
+        model = state.build(cls)
+        raw = [state.array(n) for n in ("weights", "means", "covariances")]
+        w, mu, cov = mixture_parameters(*raw, tidy=False)
+        check_weights(w, state.prefix + "weights")
+        check_spd(cov, state.prefix + "covariances")
+        state.agrees("n_components", w.shape[0], f"the {w.shape[0]} saved weights")
         model._set_parameters(w, mu, cov)
-        model.n_iter_ = _scalar(arrays, prefix + "n_iter", int)
-        model.converged_ = _scalar(arrays, prefix + "converged", bool)
-        model.lower_bound_ = _scalar(arrays, prefix + "lower_bound", float)
-        if model.n_iter_ < 0:
-            raise ValueError(f"{prefix}n_iter must be non-negative, got {model.n_iter_}")
-        model._restore_extra(arrays, prefix)
+        model.n_iter_ = state.scalar("n_iter", int, minimum=0)
+        model.converged_ = state.scalar("converged", bool)
+        model.lower_bound_ = state.scalar("lower_bound", float, allow_nan=True)
+        model._restore_extra(state)
         return model
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to ``path`` (a plain ``.npz``, see :mod:`lfdtext.persistence`)."""
-        check_is_fitted(self, "weights_")
-        save_model(path, type(self).__name__, self._state_arrays(),
-                   json_safe_params(self.get_params()))
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> "BaseMixture":
-        """Read a model written by :meth:`save`.
-
-        Raises
-        ------
-        ValueError
-            Naming the file and the problem: not a model file, damaged,
-            another kind of model, or parameters that ``fit`` could not have
-            produced (negative or non-normalised weights, shapes that
-            disagree, non-finite or non-SPD covariances).
-        """
-        arrays, params = load_model(path, cls.__name__)
-        try:
-            return cls._from_state(arrays, params)
-        except ValueError as exc:
-            raise ValueError(f"path: {str(path)!r} is not a valid {cls.__name__} file: "
-                             f"{exc}") from None
-
-
-def _scalar(arrays: dict[str, np.ndarray], name: str, kind: type) -> Any:
-    """A saved 0-d array as a Python ``int``, ``bool`` or ``float``."""
-    a = np.asarray(arrays[name])
-    if a.shape != () or a.dtype.kind not in "biuf":
-        raise ValueError(f"{name} must be a numeric scalar, got shape {a.shape}, "
-                         f"dtype {a.dtype}")
-    value = a.item()
-    if kind is int and (not float(value).is_integer()):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    return kind(value)

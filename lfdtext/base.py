@@ -14,10 +14,13 @@ class attribute ``_tag_overrides``.
 from __future__ import annotations
 
 import inspect
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from lfdtext.persistence import SavedState, describe_path, load_model, load_path, save_model
 from lfdtext.validation import check_array, check_consistent_rows
 
 __all__ = [
@@ -25,6 +28,7 @@ __all__ = [
     "DensityMixin",
     "NotFittedError",
     "RegressorMixin",
+    "SaveLoadMixin",
     "check_has_features",
     "check_is_fitted",
     "check_n_features",
@@ -138,6 +142,101 @@ class BaseEstimator:
                                      f"an unknown tag {dotted!r}")
             setattr(target, name, value)
         return tags
+
+
+#: Exceptions a model's ``_from_state`` may meet on damaged arrays; :meth:`SaveLoadMixin.load`
+#: turns each into the one ValueError naming the file.
+_DAMAGE = (ValueError, TypeError, KeyError, IndexError, ArithmeticError, np.linalg.LinAlgError)
+
+
+class SaveLoadMixin:
+    """``save`` and ``load`` for an estimator, as a plain ``.npz`` (see :mod:`lfdtext.persistence`).
+
+    A model declares its state with two methods:
+
+    ``_state(self) -> (arrays, params)``
+        the fitted arrays (a dict of numeric ndarrays) and JSON parameters
+        (a dict, usually :func:`~lfdtext.persistence.json_safe_params` of
+        ``get_params()`` plus what the arrays' shapes imply);
+    ``_from_state(cls, state) -> model`` (classmethod)
+        the model rebuilt from a :class:`~lfdtext.persistence.SavedState`,
+        taking every array through its checks (finite, shapes consistent with
+        each other and with the parameters, weights non-negative summing to 1,
+        widths positive, covariances symmetric positive definite) and raising
+        ValueError on the first problem.
+
+    ``save`` writes the file atomically; ``load`` checks the header, the kind
+    (``_file_kind``, default the class name), every array, and that the file
+    holds no array the model did not take. Every problem is one ValueError
+    ``"path: '<file>': <problem>"``.
+    """
+
+    #: fitted attribute whose presence ``save`` requires
+    _fitted_attribute: str = ""
+
+    @classmethod
+    def _file_kind(cls) -> str:
+        return cls.__name__
+
+    def _state(self, **options: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        raise NotImplementedError(f"{type(self).__name__} does not declare its saved state")
+
+    @classmethod
+    def _from_state(cls, state: SavedState) -> Any:
+        raise NotImplementedError(f"{cls.__name__} does not declare how to rebuild itself")
+
+    def save(self, path: str | os.PathLike, **options: Any) -> Path:
+        """Write the fitted model to ``path`` (``.npz`` appended if missing), atomically.
+
+        The file is written to a temporary file in the same folder, fsynced
+        and renamed over ``path``, so an existing model is replaced only by a
+        complete one. An open binary file (e.g. ``io.BytesIO``) is written
+        directly. The model itself is not changed. ``options`` are passed to
+        ``_state`` (e.g. a stroke library's ``metadata``).
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+
+        Raises
+        ------
+        NotFittedError
+            If the model is not fitted.
+        ValueError
+            If ``path`` is a folder or its folder does not exist.
+        """
+        if self._fitted_attribute:
+            check_is_fitted(self, self._fitted_attribute)
+        arrays, params = self._state(**options)
+        return save_model(path, self._file_kind(), arrays, params)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Any:
+        """Read a model written by :meth:`save` (``path`` as given to ``save``).
+
+        Raises
+        ------
+        ValueError
+            ``"path: '<file>': <problem>"``: the file is missing, a folder,
+            truncated or damaged, declares arrays larger than the limits of
+            :mod:`lfdtext.persistence`, is not an lfdtext model or holds
+            another kind, has missing or unexpected arrays, arrays that ``fit``
+            could not have produced (NaN, huge values, negative or
+            unnormalised weights, non-positive widths, covariances that are not
+            symmetric positive definite, inconsistent shapes), or parameters
+            that disagree with the arrays.
+        """
+        arrays, params = load_model(path, cls._file_kind())
+        where = f"path: {describe_path(load_path(path))!r}"
+        try:
+            state = SavedState(arrays, params)
+            model = cls._from_state(state)
+            state.finish()
+        except _DAMAGE as exc:
+            text = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
+            raise ValueError(f"{where}: {text}") from None
+        return model
 
 
 def r2_score(y_true: Any, y_pred: Any) -> float:

@@ -1,19 +1,24 @@
 """Loaders for the data sets shipped in ``data/``, each checked against its sha256.
 
 The files live in the repository's ``data/`` folder (each with a README giving
-its provenance and licence). Set the environment variable ``LFDTEXT_DATA`` to
-use a copy elsewhere. Every loader verifies the file's checksum before reading
-it and never unpickles anything.
+its provenance and licence), which is installed as the package
+``lfdtext.data``: they are found through :mod:`importlib.resources`, in a
+wheel as in a checkout (``pip install -e .``). Set the environment variable
+``LFDTEXT_DATA`` to use a copy elsewhere. Every loader verifies the file's
+checksum before reading it and never unpickles anything.
 """
 from __future__ import annotations
 
 import hashlib
+import importlib.resources
 import json
 import os
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+
+from lfdtext.validation import check_int
 
 __all__ = [
     "DataFileError",
@@ -22,6 +27,7 @@ __all__ = [
     "load_letters2d",
     "LETTERS2D_DT",
     "load_sarcos",
+    "sarcos_split",
     "load_hanzi",
     "load_hanzi_medians",
     "hanzi_archive",
@@ -80,9 +86,22 @@ class DataFileError(FileNotFoundError):
 
 
 def data_dir() -> Path:
-    """The folder holding the data sets (``$LFDTEXT_DATA`` or the repository's ``data/``)."""
+    """The folder holding the data sets: ``$LFDTEXT_DATA`` if set, else the package ``lfdtext.data``.
+
+    Raises
+    ------
+    DataFileError
+        If the package's files are not on the file system (e.g. imported from
+        a zip archive) and ``$LFDTEXT_DATA`` is not set.
+    """
     env = os.environ.get("LFDTEXT_DATA")
-    return Path(env) if env else Path(__file__).resolve().parent.parent / "data"
+    if env:
+        return Path(env)
+    root = importlib.resources.files("lfdtext.data")
+    if not isinstance(root, Path):
+        raise DataFileError(f"the data files of lfdtext are not on the file system ({root}); "
+                            "install the package unpacked or set $LFDTEXT_DATA to a copy of them")
+    return root
 
 
 @lru_cache(maxsize=None)
@@ -113,8 +132,8 @@ def data_path(relative: str) -> Path:
     path = data_dir() / relative
     if not path.is_file():
         raise DataFileError(
-            f"data file {path} is missing; the repository's data/ folder (or $LFDTEXT_DATA) "
-            "must hold it"
+            f"data file {path} is missing; the package lfdtext.data (the repository's data/ "
+            "folder) or $LFDTEXT_DATA must hold it"
         )
     stat = path.stat()
     if not _sha256_matches(str(path), stat.st_size, stat.st_mtime_ns, CHECKSUMS[relative]):
@@ -166,6 +185,39 @@ def load_sarcos() -> tuple[np.ndarray, np.ndarray]:
     path = data_path("sarcos/sarcos.npz")
     with np.load(path, allow_pickle=False) as d:
         return d["X_test"].copy(), d["Y_test"].copy()
+
+
+def sarcos_split(n_test: int = 1000,
+                 seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Split the SARCOS rows into a training pool and held-out test rows.
+
+    The split is fixed by ``seed``: the chapters of Part III draw their
+    training sets from ``pool`` and score every model on the same ``test``
+    rows.
+
+    Parameters
+    ----------
+    n_test : int, default 1000
+        Number of held-out rows.
+    seed : int, default 0
+        Seed of the fixed permutation.
+
+    Returns
+    -------
+    X : ndarray of shape (4449, 21)
+        Joint positions, velocities, accelerations.
+    Y : ndarray of shape (4449, 7)
+        Joint torques.
+    pool : ndarray of int
+        Row indices training sets are drawn from.
+    test : ndarray of int
+        Held-out row indices.
+    """
+    X, Y = load_sarcos()
+    n_test = check_int(n_test, "n_test", minimum=1, maximum=len(X) - 100)
+    perm = np.random.default_rng(seed).permutation(len(X))
+    return X, Y, np.sort(perm[n_test:]), np.sort(perm[:n_test])
+
 
 
 def load_hanzi(chars: str | None = None) -> dict[str, list[np.ndarray]]:

@@ -40,7 +40,12 @@ values of all demonstrations (``forcing="gmr"``, using :class:`lfdtext.gmr.GMR`)
 
 Rollouts integrate the linear transformation system exactly between samples
 (zero-order hold of the forcing term at the step's midpoint), batched over
-any number of starts and goals.
+any number of starts and goals, in time and memory linear in the number of
+samples (:func:`integrate_states`): a minute at 1 kHz (60 001 samples) takes
+tens of milliseconds and under 4 MB (``benchmarks/bench_dmp_rollout.py``).
+A rollout may have at most ``MAX_STEPS`` = 10^8 samples and return at most
+``MAX_VALUES`` = 10^9 values; larger requests are refused before anything
+is allocated.
 
 Forcing terms from any function approximator
 --------------------------------------------
@@ -82,13 +87,15 @@ References
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from scipy.linalg import expm, toeplitz
 
 from lfdtext.approximators._base import split_parameter_vectors
-from lfdtext.base import BaseEstimator, check_is_fitted
+from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
+from lfdtext.persistence import json_safe_params
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 
 __all__ = ["DMP", "similarity_matrix"]
@@ -96,6 +103,17 @@ __all__ = ["DMP", "similarity_matrix"]
 _VARIANTS = ("ijspeert", "munzer")
 _SCALINGS = ("diagonal", "similarity", "none")
 _FORCINGS = ("ls", "gmr")
+
+#: Most samples one rollout may have (``duration / dt + 1``): 10^8 samples of a
+#: 2-D movement are 1.6 GB of positions (a minute at 1 kHz is 60 001).
+MAX_STEPS = 10**8
+#: Most values (movements x samples x dimensions) one rollout call may return
+#: (8 GB of float64).
+MAX_VALUES = 10**9
+_BLOCK = 64    # steps per block of the blocked recurrence (integrate_states)
+_ONE_BLOCK = 256  # horizons up to this many steps are integrated as one block
+_CHUNK = 2048  # samples per chunk when the forcing term is evaluated
+_KERNELS: dict = {}
 
 
 def similarity_matrix(d_from: np.ndarray, d_to: np.ndarray, tol: float = 1e-12) -> np.ndarray:
@@ -155,13 +173,14 @@ def similarity_matrix(d_from: np.ndarray, d_to: np.ndarray, tol: float = 1e-12) 
     return (nb / na) * R
 
 
+@lru_cache(maxsize=64)
 def _exact_step_maps(alpha: float, beta: float, tau: float, dt: float
                      ) -> tuple[np.ndarray, np.ndarray]:
     """The exact one-step maps ``A`` (2, 2) and ``b`` (2,) of ``[e, z]``, ``e = y - g``.
 
     They discretise ``tau de/dt = z``, ``tau dz/dt = -alpha (beta e + z) + f``
     with the forcing ``f`` held over a step of ``dt``, by the exponential of
-    the augmented (3, 3) matrix.
+    the augmented (3, 3) matrix. Cached (the arrays are read-only).
     """
     M = np.zeros((3, 3))
     M[0, 1] = 1.0 / tau
@@ -169,7 +188,9 @@ def _exact_step_maps(alpha: float, beta: float, tau: float, dt: float
     M[1, 1] = -alpha / tau
     M[1, 2] = 1.0 / tau
     E = expm(M * dt)
-    return E[:2, :2], E[:2, 2]
+    A, b = E[:2, :2].copy(), E[:2, 2].copy()
+    A.flags.writeable = b.flags.writeable = False
+    return A, b
 
 
 def _matrix_powers(A: np.ndarray, n: int) -> np.ndarray:
@@ -197,9 +218,43 @@ def _lower_toeplitz(h: np.ndarray) -> np.ndarray:
     return toeplitz(h, np.zeros(len(h)))
 
 
-def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """All states of ``[e, z]_{k+1} = Ad [e, z]_k + Bd f_k`` from ``[e0, 0]``, without a Python loop.
+def _block_kernels(Ad: np.ndarray, Bd: np.ndarray, L: int) -> tuple[np.ndarray, np.ndarray]:
+    """``Ad^k`` for ``k = 0..L`` (L + 1, 2, 2) and the lower-triangular Toeplitz
+    matrices (2, L, L) of the impulse responses of ``e`` and ``z`` within a block of
+    ``L`` steps. Cached (read-only) per ``(Ad, Bd, L)``."""
+    key = (Ad.tobytes(), Bd.tobytes(), L)
+    hit = _KERNELS.get(key)
+    if hit is not None:
+        return hit
+    P, h = _step_response(Ad, Bd, L + 1)
+    H = np.stack([_lower_toeplitz(h[:, 0]), _lower_toeplitz(h[:, 1])])
+    P.flags.writeable = H.flags.writeable = False
+    if len(_KERNELS) >= 16:
+        _KERNELS.clear()
+    _KERNELS[key] = (P, H)
+    return P, H
+
+
+def _one_block(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray,
+               shape: tuple[int, ...], velocity: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`integrate_states` for a short horizon: the whole convolution at once,
+    ``[e, z]_k = (Ad^k)[:, 0] e0 + sum_{j<k} (Ad^(k-1-j) Bd) f_j``, in the caller's layout."""
+    n = shape[-2]
+    P, H = _block_kernels(Ad, Bd, max(n - 1, 1))
+    out = []
+    for i in range(2 if velocity else 1):
+        x = np.empty(shape)
+        x[..., 0, :] = e0 if i == 0 else 0.0
+        if n > 1:
+            x[..., 1:, :] = np.matmul(H[i, :n - 1, :n - 1], f)
+            x[..., 1:, :] += P[1:n, i, 0, None] * e0[..., None, :]
+        out.append(x)
+    return out[0], (out[1] if velocity else None)
+
+
+def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray,
+                     *, velocity: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """All states of ``[e, z]_{k+1} = Ad [e, z]_k + Bd f_k`` from ``[e0, 0]``, in O(n).
 
     Parameters
     ----------
@@ -210,6 +265,8 @@ def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarr
         Initial ``e = y - g``; the initial ``z`` is 0.
     f : ndarray of shape (..., n - 1, D)
         Forcing value held over each step.
+    velocity : bool, default True
+        Whether to return ``z`` too (``None`` otherwise, which saves its memory).
 
     Returns
     -------
@@ -218,28 +275,66 @@ def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarr
 
     Notes
     -----
-    Unrolled, ``[e, z]_k = Ad^k [e0, 0] + sum_{j<k} Ad^(k-1-j) Bd f_j``: the
+    Unrolled, ``[e, z]_k = Ad^k [e, z]_0 + sum_{j<k} Ad^(k-1-j) Bd f_j``: the
     free response plus the forcing convolved with the impulse response
-    ``Ad^m Bd``, here one product with the lower-triangular Toeplitz matrix
-    of that response. It agrees with the step-by-step recurrence to
-    round-off (the transformation system is stable, so the powers decay).
+    ``Ad^m Bd``. Up to 256 steps that is one product with the lower-triangular
+    Toeplitz matrix of the response. Longer horizons are cut into blocks of
+    ``L = 64`` steps: within each block the same product (all blocks in one
+    call) plus the free response of the state at the block's start, the
+    states at the blocks' starts following from one another by ``Ad^L``.
+    Time is O(n L) = O(n), memory O(n + L^2) (the dense convolution needed
+    two (n - 1, n - 1) matrices), and the result is the dense convolution's
+    to round-off (``tests/test_dmp.py`` checks 1e-12).
     """
     f = np.asarray(f, dtype=float)
     e0 = np.asarray(e0, dtype=float)
     n = f.shape[-2] + 1
+    D = np.broadcast_shapes(e0.shape[-1:], f.shape[-1:])[0]
     lead = np.broadcast_shapes(e0.shape[:-1], f.shape[:-2])
-    P, h = _step_response(Ad, Bd, n)
-    start = np.broadcast_to(e0, lead + e0.shape[-1:])[..., None, :]
-    states = []
-    for s in (0, 1):
-        x = P[:, s, 0][:, None] * start            # free response from [e0, 0]
-        if n > 1:
-            x[..., 1:, :] += np.einsum("kj,...jd->...kd", _lower_toeplitz(h[:, s]), f)
-        states.append(x)
-    return states[0], states[1]
+    if n - 1 <= _ONE_BLOCK:
+        return _one_block(Ad, Bd, e0, f, lead + (n, D), velocity)
+    # one column per movement and dimension, time along the rows
+    M = int(np.prod(lead, dtype=np.int64)) * D
+    F = np.moveaxis(np.broadcast_to(f, lead + (n - 1, D)), -2, 0).reshape(n - 1, M)
+    states = [np.empty((n, M)) for _ in range(2 if velocity else 1)]
+    s = np.zeros((2, M))                         # [e, z] at the start of a block
+    s[0] = np.broadcast_to(e0, lead + (D,)).reshape(-1)
+    states[0][0] = s[0]
+    if velocity:
+        states[1][0] = 0.0
+    L = _BLOCK
+    P, H = _block_kernels(Ad, Bd, L)
+    done = 0
+    while done < n - 1:                          # full blocks at once, then the rest
+        m = L if n - 1 - done >= L else n - 1 - done
+        nb = (n - 1 - done) // m
+        Fb = F[done:done + nb * m].reshape(nb, m, M)
+        ends = np.empty((nb, 2, M))              # forced part of each block's last state
+        for i, x in enumerate(states):
+            blk = x[done + 1:done + 1 + nb * m].reshape(nb, m, M)
+            np.matmul(H[i, :m, :m], Fb, out=blk)
+            ends[:, i] = blk[:, -1]
+        if not velocity:
+            ends[:, 1] = H[1, m - 1, :m] @ Fb
+        starts = np.empty((nb, 2, M))            # state at each block's start
+        Am = P[m]
+        for j in range(nb):
+            starts[j] = s
+            s = Am @ s + ends[j]
+        for i, x in enumerate(states):
+            blk = x[done + 1:done + 1 + nb * m].reshape(nb, m, M)
+            blk += P[None, 1:m + 1, i, 0, None] * starts[:, None, 0]
+            blk += P[None, 1:m + 1, i, 1, None] * starts[:, None, 1]
+        done += nb * m
+
+    def unflatten(x: np.ndarray) -> np.ndarray:
+        # a copy only for a batch (one movement's columns are already in place)
+        return np.ascontiguousarray(np.moveaxis(x.reshape((n,) + lead + (D,)), 0, -2))
+
+    return unflatten(states[0]), (unflatten(states[1]) if velocity else None)
 
 
-class DMP(BaseEstimator):
+class DMP(SaveLoadMixin, BaseEstimator):
     """Discrete dynamic movement primitive, one transformation system per dimension.
 
     Parameters
@@ -458,7 +553,18 @@ class DMP(BaseEstimator):
         return max(float(self.amplitude_), 1e-300)
 
     def _forcing_ref(self, t: np.ndarray, tau: float) -> np.ndarray:
-        """Forcing term (demonstration frame, gating applied) at times t; (len(t), D)."""
+        """Forcing term (demonstration frame, gating applied) at times t; (len(t), D).
+
+        Evaluated ``_CHUNK`` samples at a time, so that the basis functions of a
+        long movement never exist all at once (memory O(len(t) D))."""
+        if t.size <= _CHUNK:
+            return self._forcing_chunk(t, tau)
+        out = np.empty((t.size, self.n_dims_))
+        for a in range(0, t.size, _CHUNK):
+            out[a:a + _CHUNK] = self._forcing_chunk(t[a:a + _CHUNK], tau)
+        return out
+
+    def _forcing_chunk(self, t: np.ndarray, tau: float) -> np.ndarray:
         x = self.phase(t, tau)
         gate = self.gating(t, tau)[:, None]
         if self.approximator is not None:
@@ -567,11 +673,13 @@ class DMP(BaseEstimator):
             New start and goal (default: the demonstrated ones). Giving a
             batch of ``B`` starts and/or goals rolls out ``B`` movements at once.
         duration : float, optional
-            Movement duration ``tau`` in seconds (default ``tau_``). The path
-            is unchanged; only its speed changes.
+            Movement duration ``tau`` in seconds, finite and > 0 (default
+            ``tau_``). The path is unchanged; only its speed changes.
         dt : float, optional
-            Output sampling period (default ``dt_``). The last sample is at
-            ``duration`` (rounded to the grid).
+            Output sampling period, finite and > 0 (default ``dt_`` scaled
+            with the duration). The last sample is at ``duration`` (rounded
+            to the grid). ``duration / dt + 1`` samples, at most
+            ``MAX_STEPS`` = 10^8 (1.6 GB of positions in 2-D).
         scale : float, array_like of shape (D,) or (D, D), optional
             Explicit spatial scaling of the forcing term, overriding
             ``scaling`` (e.g. a target's size over the demonstration's size).
@@ -581,8 +689,22 @@ class DMP(BaseEstimator):
         t : ndarray of shape (n,)
         Y : ndarray of shape (n, D), or (B, n, D) for a batch
 
+        Raises
+        ------
+        ValueError
+            If ``start`` or ``goal`` has the wrong length or batch size or is
+            not finite, ``duration`` or ``dt`` is not > 0 and finite, ``dt``
+            is not smaller than ``duration``, the rollout would have more than
+            ``MAX_STEPS`` samples or return more than ``MAX_VALUES`` = 10^9
+            values (``B n D``), or ``scale`` has the wrong shape or is not
+            finite. All are checked before anything is allocated.
+        TypeError
+            If ``duration`` or ``dt`` is not a real number, or ``scale`` holds
+            strings.
+
         Notes
         -----
+        Time and memory are O(B n D) (see :func:`integrate_states`).
         Integrates Eqs. (10)-(11) of Li, Yang & Giannetti (2019) with the
         phase of Eq. (9); book: chapter *DMPs learned from repeated strokes*,
         eqs. (eq-dmp-transform) and (eq-dmp-canonical); with
@@ -590,6 +712,22 @@ class DMP(BaseEstimator):
         (eq-write-similarity) of chapter *Writing new characters*.
         """
         check_is_fitted(self, "tau_")
+        starts, goals, batched = self._check_ends(start, goal)
+        tau, dt, n, t = self._time_grid(duration, dt, n_movements=starts.shape[0])
+        S = self._rollout_scales(scale, starts, goals)                # (B, D, D)
+        # exact discretisation of d/dt [e, z] = A [e, z] + [0, f / tau], e = y - g
+        Ad, Bd = _exact_step_maps(self.alpha, self._beta, tau, dt)
+        f_ref = self._forcing_ref(t[:-1] + 0.5 * dt, tau)  # (n-1, D)
+        f = np.einsum("bij,nj->bni", S, f_ref)  # (B, n-1, D)
+        del f_ref
+        Y, _ = integrate_states(Ad, Bd, starts - goals, f, velocity=False)  # (B, n, D)
+        del f
+        Y += goals[:, None, :]
+        Y[:, 0] = starts
+        return t, (Y if batched else Y[0])
+
+    def _check_ends(self, start: Any, goal: Any) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Starts and goals of a rollout as (B, D) arrays, and whether a batch was given."""
         D = self.n_dims_
         batched = False
         starts = self.start_ if start is None else check_array(start, "start", ndim=(1, 2))
@@ -603,33 +741,25 @@ class DMP(BaseEstimator):
         if starts.shape[0] != goals.shape[0] and 1 not in (starts.shape[0], goals.shape[0]):
             raise ValueError(f"start and goal batch sizes differ: {starts.shape[0]} and {goals.shape[0]}")
         B = max(starts.shape[0], goals.shape[0])
-        starts = np.broadcast_to(starts, (B, D))
-        goals = np.broadcast_to(goals, (B, D))
-        tau, dt, n, t = self._time_grid(duration, dt)
+        return np.broadcast_to(starts, (B, D)), np.broadcast_to(goals, (B, D)), batched
 
-        if scale is not None:
-            S = np.asarray(scale, dtype=float)
-            if S.ndim == 0:
-                S = S * np.eye(D)
-            elif S.shape == (D,):
-                S = np.diag(S)
-            elif S.shape != (D, D):
-                raise ValueError(f"scale must be a number, shape ({D},) or ({D}, {D}), got {S.shape}")
-            if not np.all(np.isfinite(S)):
-                raise ValueError("scale contains NaN or infinity")
-            S = np.broadcast_to(S, (B, D, D))
-        else:
+    def _rollout_scales(self, scale: Any, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The spatial scaling of each movement, (B, D, D): ``scale`` checked, or ``scaling``'s."""
+        B, D = starts.shape
+        if scale is None:
             d_ref = self.goal_ - self.start_
-            S = np.stack([self._scale_matrix(d_ref, goals[b] - starts[b]) for b in range(B)])
-
-        # exact discretisation of d/dt [e, z] = A [e, z] + [0, f / tau], e = y - g
-        Ad, Bd = _exact_step_maps(self.alpha, self._beta, tau, dt)
-        f_ref = self._forcing_ref(t[:-1] + 0.5 * dt, tau)  # (n-1, D)
-        f = np.einsum("bij,nj->bni", S, f_ref)  # (B, n-1, D)
-        e, _ = integrate_states(Ad, Bd, starts - goals, f)  # (B, n, D)
-        Y = goals[:, None, :] + e
-        Y[:, 0] = starts
-        return t, (Y if batched else Y[0])
+            return np.stack([self._scale_matrix(d_ref, goals[b] - starts[b]) for b in range(B)])
+        if isinstance(scale, (str, bytes)):
+            raise TypeError(f"scale must be a number or an array of numbers, got a string "
+                            f"({scale!r})")
+        S = check_array(scale, "scale", ndim=(0, 1, 2), min_rows=0)
+        if S.ndim == 0:
+            S = S * np.eye(D)
+        elif S.shape == (D,):
+            S = np.diag(S)
+        elif S.shape != (D, D):
+            raise ValueError(f"scale must be a number, shape ({D},) or ({D}, {D}), got {S.shape}")
+        return np.broadcast_to(S, (B, D, D))
 
     # ---------------------------------------------------------------- parameter vectors
     def _check_approximators(self) -> None:
@@ -711,7 +841,8 @@ class DMP(BaseEstimator):
         start, goal : array_like of shape (D,), optional
             One start and goal for all vectors (default: the demonstrated ones).
         duration, dt : float, optional
-            As for :meth:`rollout`.
+            As for :meth:`rollout` (at most ``MAX_STEPS`` samples, and
+            ``S n D`` at most ``MAX_VALUES``, checked before allocating).
 
         Returns
         -------
@@ -725,51 +856,125 @@ class DMP(BaseEstimator):
         for name, arr in (("start", starts), ("goal", goals)):
             if arr.shape != (D,):
                 raise ValueError(f"{name} must have shape ({D},), got {arr.shape}")
-        tau, dt, n, t = self._time_grid(duration, dt)
+        tau, dt, n, t = self._time_grid(duration, dt, n_movements=parts[0].shape[0])
         tm = t[:-1] + 0.5 * dt
-        x = self.phase(tm, tau)
-        gate = self.gating(tm, tau)
-        f_ref = np.concatenate([m.predict_batch(x, part, selector)
-                                for m, part in zip(self.approximators_, parts)], axis=2)
-        f_ref = f_ref * gate[None, :, None]                       # (S, n-1, D)
+        f_ref = np.empty((parts[0].shape[0], n - 1, D))
+        for a in range(0, n - 1, _CHUNK):      # chunks keep the basis functions small
+            x = self.phase(tm[a:a + _CHUNK], tau)
+            gate = self.gating(tm[a:a + _CHUNK], tau)
+            for k, (m, part) in enumerate(zip(self.approximators_, parts)):
+                f_ref[:, a:a + _CHUNK, k] = m.predict_batch(x, part, selector)[..., 0] * gate
         S = self._scale_matrix(self.goal_ - self.start_, goals - starts)
-        f = np.einsum("ij,snj->sni", S, f_ref)
-        P00, H = self._impulse_response(tau, dt, n)
-        Y = np.empty((f.shape[0], n, D))
+        f = np.einsum("ij,snj->sni", S, f_ref)                    # (S, n-1, D)
+        del f_ref
+        Ad, Bd = _exact_step_maps(self.alpha, self._beta, tau, dt)
+        Y, _ = integrate_states(Ad, Bd, starts - goals, f, velocity=False)
+        Y += goals
         Y[:, 0] = starts
-        Y[:, 1:] = goals + P00[:, None] * (starts - goals) + np.matmul(H, f)
         return t, (Y[0] if single else Y)
 
-    def _time_grid(self, duration: Any, dt: Any) -> tuple[float, float, int, np.ndarray]:
+    def _time_grid(self, duration: Any, dt: Any, n_movements: int = 1
+                   ) -> tuple[float, float, int, np.ndarray]:
         """``(tau, dt, n, t)``: the duration and step (defaults: the demonstration's, the
-        step scaled with the duration), the number of samples and their times."""
+        step scaled with the duration), the number of samples and their times.
+
+        Refuses, before allocating anything, more than ``MAX_STEPS`` samples or
+        more than ``MAX_VALUES`` values for ``n_movements`` movements."""
         tau = self.tau_ if duration is None else check_float(
             duration, "duration", minimum=0.0, strict_minimum=True)
         dt = self.dt_ * tau / self.tau_ if dt is None else check_float(
             dt, "dt", minimum=0.0, strict_minimum=True)
-        n = int(round(tau / dt)) + 1
+        steps = tau / dt                       # finite / positive: may overflow to inf
+        if not steps + 1.0 <= MAX_STEPS:
+            raise ValueError(f"duration / dt = {tau:g} / {dt:g} gives {steps + 1.0:.4g} samples; "
+                             f"a rollout may have at most MAX_STEPS = {MAX_STEPS:.0e} samples "
+                             "(increase dt or shorten duration)")
+        n = int(round(steps)) + 1
         if n < 2:
             raise ValueError(f"dt={dt:g} must be smaller than duration={tau:g}")
+        if n_movements * n * self.n_dims_ > MAX_VALUES:
+            raise ValueError(f"{n_movements} movement(s) of {n} samples (duration / dt = "
+                             f"{tau:g} / {dt:g}) in {self.n_dims_} dimension(s) are "
+                             f"{n_movements * n * self.n_dims_:.4g} values; a rollout call may "
+                             f"return at most MAX_VALUES = {MAX_VALUES:.0e} (roll out fewer "
+                             "movements at a time, or increase dt)")
         return tau, dt, n, np.arange(n) * dt
 
-    def _impulse_response(self, tau: float, dt: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """The exact discrete system of :meth:`rollout` as a convolution.
+    # ------------------------------------------------------------ persistence
+    _fitted_attribute = "tau_"
 
-        With ``A, b`` the exact one-step maps of ``[e, z]`` (``e = y - g``)
-        and the forcing held over each step, ``e_k = (A^k)_{00} e_0 +
-        sum_{j<k} (A^{k-1-j} b)_0 f_j`` (``z_0 = 0``): returns
-        ``(A^k)_{00}`` for ``k = 1..n-1`` and the lower-triangular Toeplitz
-        matrix of ``(A^m b)_0``, so a batch of rollouts is one matrix
-        product. Cached per (alpha, beta, tau, dt, n).
-        """
-        key = (float(self.alpha), self._beta, tau, dt, n)
-        cache = self.__dict__.setdefault("_rollout_cache", {})
-        if key in cache:
-            return cache[key]
-        A, b = _exact_step_maps(self.alpha, self._beta, tau, dt)
-        P, h = _step_response(A, b, n)
-        H = _lower_toeplitz(h[:, 0])            # (A^m b)_0, m = 0..n-2
-        if len(cache) > 8:
-            cache.clear()
-        cache[key] = (P[1:, 0, 0].copy(), H)
-        return cache[key]
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        params = self.get_params()
+        base = params.pop("approximator")
+        arrays = {"start": self.start_, "goal": self.goal_, "tau": np.array(self.tau_),
+                  "dt": np.array(self.dt_), "amplitude": np.array(self.amplitude_),
+                  "n_demos": np.array(self.n_demos_)}
+        meta: dict[str, Any] = {"params": json_safe_params(params), "approximator": None}
+        if base is not None:
+            meta["approximator"] = {"kind": type(base).__name__,
+                                    "params": json_safe_params(base.get_params()), "fitted": []}
+            for k, m in enumerate(self.approximators_):
+                a, sub = m._state()
+                arrays.update({f"approx{k}.{name}": v for name, v in a.items()})
+                meta["approximator"]["fitted"].append(sub)
+        elif self.forcing == "ls":
+            arrays["weights"] = self.weights_
+        else:
+            a, meta["gmr"] = self.gmr_._state()
+            arrays.update({f"gmr_{name}": v for name, v in a.items()})
+        return arrays, meta
+
+    @classmethod
+    def _from_state(cls, state: Any) -> "DMP":
+        """Rebuild from saved arrays: valid parameters, finite start and goal of one
+        dimension count, positive duration and step, and forcing terms (weights
+        (n_basis, D), a GMR from the phase to D outputs, or D approximators of one
+        input and one output) that agree with them."""
+        meta = state.params
+        params = dict(meta.get("params") or {})
+        spec = meta.get("approximator")
+        kinds = _approximator_kinds()
+        if spec is not None:
+            if not isinstance(spec, dict) or spec.get("kind") not in kinds:
+                raise ValueError(f"the approximator must be one of {sorted(kinds)}, got {spec!r}")
+            params["approximator"] = state.build(kinds[spec["kind"]], spec.get("params"))
+        model = state.build(cls, params)
+        model._check_params()
+        start = state.array("start", ndim=1)
+        D = start.size
+        if D == 0:
+            raise ValueError("start must have at least one dimension")
+        model.start_, model.goal_ = start, state.array("goal", (D,))
+        model.tau_ = state.scalar("tau")
+        model.dt_ = state.scalar("dt")
+        if model.tau_ <= 0.0 or not 0.0 < model.dt_ <= model.tau_:
+            raise ValueError(f"tau and dt must satisfy 0 < dt <= tau, got {model.tau_}, "
+                             f"{model.dt_}")
+        model.amplitude_ = state.scalar("amplitude", minimum=0.0)
+        model.n_demos_ = state.scalar("n_demos", int, minimum=1)
+        model.n_dims_ = D
+        model._make_basis()
+        if spec is not None:
+            fitted = spec.get("fitted")
+            if not isinstance(fitted, list) or len(fitted) != D:
+                raise ValueError(f"the approximator header must list {D} fitted models")
+            model.approximators_ = [kinds[spec["kind"]]._from_state(state.sub(f"approx{k}.", s))
+                                    for k, s in enumerate(fitted)]
+            if any(m.n_features_in_ != 1 or m.n_outputs_ != 1 for m in model.approximators_):
+                raise ValueError("every saved approximator must map the phase to one value")
+        elif model.forcing == "ls":
+            model.weights_ = state.array("weights", (model.n_basis, D))
+        else:
+            from lfdtext.gmr import GMR  # models may depend on models, never the reverse
+
+            model.gmr_ = GMR._from_state(state.sub("gmr_", meta.get("gmr")))
+            if model.gmr_.n_features_in_ != 1 or model.gmr_.n_outputs_ != D:
+                raise ValueError(f"the saved GMR must map the phase to {D} outputs")
+        return model
+
+
+def _approximator_kinds() -> dict[str, type]:
+    """The approximator classes a saved DMP's forcing terms may be, by name."""
+    from lfdtext.approximators import PerOutput
+
+    return PerOutput._kinds()

@@ -46,6 +46,7 @@ Book: chapter *Dynamical systems from GMR: DS-GMR*, eqs. (eq-ds-spring),
 """
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
@@ -112,6 +113,18 @@ def virtual_attractor(x: Any, dt: float, k_p: Any, k_v: Any, mass: float = 1.0
     return x + np.linalg.solve(Kp, rhs[..., None])[..., 0]
 
 
+def _takes_frames(model: Any) -> bool:
+    """Whether ``model.predict`` takes new frames ``(x, A, b)`` (a TPGMR) or not (a GMR)."""
+    predict = getattr(model, "predict", None)
+    if not callable(predict):
+        raise TypeError(f"model must be a fitted GMR or TPGMR, got {type(model).__name__}")
+    try:
+        params = inspect.signature(predict).parameters
+    except (TypeError, ValueError):
+        return False
+    return "A" in params and "b" in params
+
+
 def attractor_path(model: Any, t: Any, A: Any = None, b: Any = None
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Attractor means ``mu(t)`` and covariances ``Sigma(t)`` from a time-driven regressor.
@@ -136,10 +149,19 @@ def attractor_path(model: Any, t: Any, A: Any = None, b: Any = None
     DS-GMR*, eq. (eq-ds-path).
     """
     tv = check_array(t, "t", ndim=1)[:, None]
-    if A is None and b is None:
-        mean, cov = model.predict(tv, return_cov=True)
-    else:
+    framed = _takes_frames(model)
+    if (A is None) != (b is None):
+        raise ValueError("A and b must be given together (both or neither)")
+    if framed and A is None:
+        raise ValueError(f"model is a {type(model).__name__}, whose prediction needs the new "
+                         "frames: give A and b")
+    if not framed and A is not None:
+        raise ValueError(f"A and b are only for a task-parameterised model (TPGMR); model is "
+                         f"a {type(model).__name__}, whose prediction takes no frames")
+    if framed:
         mean, cov = model.predict(tv, A, b, return_cov=True)
+    else:
+        mean, cov = model.predict(tv, return_cov=True)
     mean = np.asarray(mean)
     return (mean[:, None] if mean.ndim == 1 else mean), cov
 

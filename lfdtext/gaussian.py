@@ -52,6 +52,7 @@ __all__ = [
     "cholesky_factors",
     "log_gaussian_density",
     "log_gaussian_densities",
+    "normalise_log_rows",
 ]
 
 #: ``log(2 pi)``, the constant of every Gaussian log-density in the package.
@@ -126,10 +127,92 @@ def _mahalanobis_prec(X: np.ndarray, prec_chol: np.ndarray, prec_means: np.ndarr
 
     ``prec_means`` holds the precomputed ``mu_k^T P_k`` (K, D).
     """
+    far = _far_rows(X)
+    if np.any(far):
+        return _mahalanobis_far(X, prec_chol, prec_means, far)
     # (K, N, D): one small matrix product per component, batched by numpy.
     y = np.matmul(X, prec_chol)
     y -= prec_means[:, None, :]
     return np.einsum("knd,knd->nk", y, y)
+
+
+#: Rows with an entry beyond this magnitude (2**500, about 3e150) take the
+#: scaled path of :func:`_mahalanobis_far`, whose squares cannot overflow.
+_FAR = 2.0 ** 500
+
+
+def _far_rows(X: np.ndarray) -> np.ndarray:
+    """Rows of ``X`` whose squared entries could overflow float64; shape (N,)."""
+    return np.abs(X).max(axis=1, initial=0.0) > _FAR
+
+
+def _row_exponents(X: np.ndarray, floor: float = 1.0) -> np.ndarray:
+    """Per-row powers of two ``e_n`` with ``max(|X[n]|, floor) / 2**e_n <= 1``
+    (0 where that maximum is at most 1)."""
+    top = np.maximum(np.abs(X).max(axis=1, initial=0.0), floor)
+    return np.where(top > 1.0, np.frexp(top)[1], 0)
+
+
+def _scaled_mahalanobis(X: np.ndarray, prec_chol: np.ndarray, prec_means: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """``||P_k^T x_n - P_k^T mu_k||^2 = 4**e_n m_nk`` as exponents ``e`` (N,) and
+    scaled distances ``m`` (N, K).
+
+    Dividing a row and the precomputed ``P^T mu`` by the power of two ``2**e_n``
+    is exact, so ``m`` is the distance of the scaled problem, finite even
+    where the distance itself exceeds float64. The components' order by
+    ``m`` is their order by distance, which decides where a point far outside
+    the data belongs.
+    """
+    e = _row_exponents(X, float(np.abs(prec_means).max(initial=1.0)))
+    Xs = np.ldexp(X, -e[:, None])
+    with np.errstate(under="ignore"):
+        y = np.matmul(Xs, prec_chol) - np.ldexp(prec_means[:, None, :], -e[None, :, None])
+    return e, np.einsum("knd,knd->nk", y, y)
+
+
+def _mahalanobis_far(X: np.ndarray, prec_chol: np.ndarray, prec_means: np.ndarray,
+                     far: np.ndarray) -> np.ndarray:
+    """Distances of :func:`_mahalanobis_prec` with the rows ``far`` computed in
+    scaled form: a distance beyond float64 becomes ``+inf``, never NaN."""
+    out = np.empty((X.shape[0], prec_means.shape[0]))
+    near = ~far
+    if np.any(near):
+        y = np.matmul(X[near], prec_chol) - prec_means[:, None, :]
+        out[near] = np.einsum("knd,knd->nk", y, y)
+    e, m = _scaled_mahalanobis(X[far], prec_chol, prec_means)
+    with np.errstate(over="ignore"):
+        out[far] = np.ldexp(m, 2 * e[:, None])
+    return out
+
+
+def normalise_log_rows(log_p: np.ndarray, X: np.ndarray, prec_chol: np.ndarray,
+                       prec_means: np.ndarray, log_weights: np.ndarray | None = None
+                       ) -> np.ndarray:
+    """Log posterior ``log p_nk - log sum_j p_nj`` of weighted log-densities (N, K).
+
+    A row whose every density underflows (a point so far from all
+    components that ``log p`` is ``-inf`` for each) gets its limit: the
+    whole weight on the component nearest in Mahalanobis distance (among
+    those of nonzero weight), since the gaps between the distances then grow
+    without bound. ``X``, ``prec_chol`` and ``prec_means`` are the arrays the
+    log-densities came from; ``log_weights`` (K,) marks components of zero
+    weight (``-inf``), which never take a point.
+    """
+    top = log_p.max(axis=1, keepdims=True)
+    lost = ~np.isfinite(top[:, 0])
+    top[lost] = 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):   # lost rows are replaced below
+        out = log_p - (np.log(np.exp(log_p - top).sum(axis=1, keepdims=True)) + top)
+    if np.any(lost):
+        _, m = _scaled_mahalanobis(X[lost], prec_chol, prec_means)
+        m[~np.isfinite(m)] = np.inf
+        if log_weights is not None:
+            m[:, ~np.isfinite(log_weights)] = np.inf
+        hot = np.full(m.shape, -np.inf)
+        hot[np.arange(m.shape[0]), np.argmin(m, axis=1)] = 0.0
+        out[lost] = hot
+    return out
 
 
 def _log_normalisers(chol: np.ndarray) -> np.ndarray:

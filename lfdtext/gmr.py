@@ -52,25 +52,26 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 from typing import Any
 
 import numpy as np
 
-from lfdtext.base import (BaseEstimator, RegressorMixin, check_has_features, check_is_fitted,
-                          check_n_features, check_target_given, r2_score)
+from lfdtext.base import (BaseEstimator, RegressorMixin, SaveLoadMixin, check_has_features,
+                          check_is_fitted, check_n_features, check_target_given, r2_score)
 from lfdtext._em import BaseMixture
-from lfdtext.gaussian import _condition_terms, _log_normalisers, _mahalanobis_prec
+from lfdtext.gaussian import (_condition_terms, _log_normalisers, _mahalanobis_prec,
+                              normalise_log_rows)
 from lfdtext.mixture import GMM
-from lfdtext.persistence import json_safe_params, load_model, save_model
-from lfdtext.validation import check_array, check_consistent_rows, check_indices
+from lfdtext.persistence import SavedState, json_safe_params
+from lfdtext.validation import (check_array, check_consistent_rows, check_finite_result,
+                                check_indices, check_magnitude)
 
 __all__ = ["GMR"]
 
 _COV_TYPES = ("exact", "phi2")
 
 
-class GMR(RegressorMixin, BaseEstimator):
+class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
     """Gaussian mixture regression (GMM on the joint data, then conditioning).
 
     Parameters
@@ -186,6 +187,8 @@ class GMR(RegressorMixin, BaseEstimator):
         check_has_features(Xa, "X")
         check_has_features(Ya, "Y")
         check_consistent_rows(X=Xa, Y=Ya)
+        check_magnitude(Xa, "X")
+        check_magnitude(Ya, "Y")
         return Xa, Ya, bool(output_1d)
 
     def _fit_joint(self, mixture: type[BaseMixture], Xa: np.ndarray, Ya: np.ndarray,
@@ -298,15 +301,17 @@ class GMR(RegressorMixin, BaseEstimator):
         """Log-weighted input densities ``log pi_k + log N(x_n | mu_i,k, Sigma_ii,k)``,
         shifted so that every row's maximum is 0; shape (N, K).
 
-        Rows whose densities all underflow (astronomically far inputs) become
-        all zeros, i.e. equal weights.
+        Rows whose densities all underflow (inputs astronomically far from
+        the data) take their limit: 0 for the component nearest in
+        Mahalanobis distance, ``-inf`` for the others.
         """
         # the log-density of lfdtext.gaussian, with its query-free parts precomputed
         lp = self.log_normalisers_ - 0.5 * _mahalanobis_prec(X, self._P, self._Pmu)
         top = lp.max(axis=1, keepdims=True)
         lost = ~np.isfinite(top[:, 0])
-        if np.any(lost):  # overflow for astronomically far inputs: equal weights
-            lp[lost] = 0.0
+        if np.any(lost):
+            lp[lost] = normalise_log_rows(lp[lost], X[lost], self._P, self._Pmu,
+                                          self.log_normalisers_)
             top[lost] = 0.0
         lp -= top
         return lp
@@ -358,13 +363,18 @@ class GMR(RegressorMixin, BaseEstimator):
         cov : ndarray of shape (N, D_out, D_out), only with ``return_cov``
         """
         Xa = self._check_X(X)
-        return self._predict_from_weights(Xa, np.exp(self._log_h(Xa)), return_cov)
+        out = self._predict_from_weights(Xa, np.exp(self._log_h(Xa)), return_cov)
+        check_finite_result(out, "X", Xa)
+        return out
 
     def _predict_from_weights(self, Xa: np.ndarray, H: np.ndarray, return_cov: bool
                               ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Mixture mean (and covariance) of the rows of a checked ``Xa`` for
         given weights ``H`` of shape (N, K) (rows summing to one)."""
         M = self._local_means(Xa)                       # (K, N, D_out)
+        unused = H.T == 0.0                             # (K, N): no weight at all
+        if np.any(unused):   # far inputs: unweighted local means may overflow
+            M[unused] = 0.0
         mean = np.einsum("nk,kno->no", H, M)
         out_mean = mean[:, 0] if self.output_1d_ else mean
         if not return_cov:
@@ -375,6 +385,7 @@ class GMR(RegressorMixin, BaseEstimator):
             # centred means (E[m m^T] - mean mean^T would cancel catastrophically
             # when the outputs sit far from the origin)
             M -= mean[None, :, :]
+            M[unused] = 0.0
             cov = (H @ self._S_flat).reshape(n, d, d)
             cov += np.einsum("nk,kno,knp->nop", H, M, M)
         else:
@@ -444,7 +455,11 @@ class GMR(RegressorMixin, BaseEstimator):
         except AttributeError:
             check_is_fitted(self, "gmm_")
             raise
-        xv = np.asarray(x, dtype=np.float64)
+        probe = x if isinstance(x, np.ndarray) else np.asarray(x)
+        if probe.dtype.kind not in "biuf":   # strings, None, objects: say which argument
+            raise TypeError(f"x must be {self.n_features_in_} real number(s), got "
+                            f"{type(x).__name__} {x!r:.60}")
+        xv = np.asarray(probe, dtype=np.float64)
         if xv.shape != (self.n_features_in_,):
             if xv.size != self.n_features_in_:
                 raise ValueError(
@@ -460,8 +475,12 @@ class GMR(RegressorMixin, BaseEstimator):
         if not math.isfinite(top):
             if not np.all(np.isfinite(xv)):
                 raise ValueError("x contains NaN or infinity")
-            lp[:] = 0.0
-            top = 0.0
+            lp[:] = normalise_log_rows(lp[None], xv[None], self._P, self._Pmu,
+                                       self.log_normalisers_)[0]
+            M = v[self._nz:].reshape(self._k, self.n_outputs_)
+            M[np.isneginf(lp)] = 0.0          # no weight: may have overflowed
+            check_finite_result(M, "x", xv)
+            return lp, M
         lp -= top
         return lp, v[self._nz:].reshape(self._k, self.n_outputs_)
 
@@ -475,15 +494,16 @@ class GMR(RegressorMixin, BaseEstimator):
         d = self.n_outputs_
         if self._check_cov_type() == "exact":
             C = M - mean                                 # centred local means
+            C[h == 0.0] = 0.0
             cov = (h @ self._S_flat).reshape(d, d) + (C.T * h) @ C
         else:
             cov = ((h * h) @ self._S_flat).reshape(d, d)
         return mean, 0.5 * (cov + cov.T)
 
     # ------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to ``path`` (a plain ``.npz``, see :mod:`lfdtext.persistence`)."""
-        check_is_fitted(self, "gmm_")
+    _fitted_attribute = "gmm_"
+
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         arrays = {"gmm_" + k: v for k, v in self.gmm_._state_arrays().items()}
         arrays["in_idx"] = self.in_idx_
         arrays["out_idx"] = self.out_idx_
@@ -493,7 +513,7 @@ class GMR(RegressorMixin, BaseEstimator):
             "gmm": json_safe_params(self.gmm_.get_params()),
             "gmm_kind": type(self.gmm_).__name__,
         }
-        save_model(path, type(self).__name__, arrays, params)
+        return arrays, params
 
     #: Name (in :meth:`_mixture_kinds`) of the joint mixture that :meth:`fit` trains.
     _fit_kind = "GMM"
@@ -504,48 +524,24 @@ class GMR(RegressorMixin, BaseEstimator):
         return {"GMM": GMM}
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "GMR":
-        """Read a model written by :meth:`save`.
-
-        Raises
-        ------
-        ValueError
-            Naming the file and the problem (see :meth:`lfdtext.mixture.GMM.load`;
-            also input and output indices that do not fit the mixture).
-        """
-        arrays, params = load_model(path, cls.__name__)
-        try:
-            model = cls._from_saved(arrays, params)
-        except ValueError as exc:
-            raise ValueError(f"path: {str(path)!r} is not a valid {cls.__name__} file: "
-                             f"{exc}") from None
-        return model
-
-    @classmethod
-    def _from_saved(cls, arrays: dict[str, np.ndarray], params: Any) -> "GMR":
-        if not isinstance(params, dict) or not all(
-                isinstance(params.get(key), dict) for key in ("estimator", "gmm")):
+    def _from_state(cls, state: SavedState) -> "GMR":
+        params = state.params
+        if not all(isinstance(params.get(key), dict) for key in ("estimator", "gmm")):
             raise ValueError("the parameter header lacks the 'estimator' and 'gmm' objects")
         kinds = cls._mixture_kinds()
         kind = params.get("gmm_kind", "GMM")
         if kind not in kinds:
             raise ValueError(f"the joint mixture kind {kind!r} is not one of {sorted(kinds)}")
-        gmm = kinds[kind]._from_state(arrays, params["gmm"], prefix="gmm_")
-        try:
-            model = cls(**params["estimator"])
-        except TypeError as exc:
-            raise ValueError(f"the parameter header does not fit {cls.__name__}: {exc}") from None
+        gmm = kinds[kind]._from_state(state.sub("gmm_", params["gmm"]))
+        model = state.build(cls, params["estimator"])
         model._check_cov_type()
         if model.n_components != gmm.n_components_:
             raise ValueError(f"the header's n_components={model.n_components!r} disagrees with "
                              f"the {gmm.n_components_} components of the saved mixture")
-        for name in ("in_idx", "out_idx", "output_1d"):
-            if name not in arrays:
-                raise ValueError(f"array {name!r} missing")
         d = gmm.n_features_in_
         idx = []
         for name in ("in_idx", "out_idx"):
-            a = np.asarray(arrays[name])
+            a = state.raw(name)
             if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "iu":
                 raise ValueError(f"{name} must be a non-empty 1-D integer array, got shape "
                                  f"{a.shape}, dtype {a.dtype}")
@@ -555,11 +551,9 @@ class GMR(RegressorMixin, BaseEstimator):
             idx.append(a.astype(np.intp))
         if np.intersect1d(*idx).size:
             raise ValueError("in_idx and out_idx share dimensions")
-        out1 = np.asarray(arrays["output_1d"])
-        if out1.shape != () or out1.dtype.kind != "b":
-            raise ValueError("output_1d must be a boolean scalar")
-        if bool(out1) and idx[1].size != 1:
+        out1 = state.scalar("output_1d", bool)
+        if out1 and idx[1].size != 1:
             raise ValueError("output_1d is set but there is more than one output")
         model._setup(gmm, idx[0], idx[1])
-        model.output_1d_ = bool(out1)
+        model.output_1d_ = out1
         return model

@@ -148,8 +148,7 @@ class GMM(BaseMixture):
         return _logsumexp(self._weighted_log_prob(X), axis=1)
 
     def _responsibilities(self, X: np.ndarray) -> np.ndarray:
-        lp = self._weighted_log_prob(X)
-        return np.exp(lp - _logsumexp(lp, axis=1, keepdims=True))
+        return np.exp(self._log_posterior(X, self._weighted_log_prob(X)))
 
     def fit(self, X: Any, y: Any = None) -> "GMM":
         """Estimate the mixture's parameters from the rows of ``X`` by EM.
@@ -175,7 +174,7 @@ class GMM(BaseMixture):
     def predict(self, X: Any) -> np.ndarray:
         """Most probable component of every row of ``X``; shape (N,)."""
         X = self._check_X(X)
-        return np.argmax(self._weighted_log_prob(X), axis=1)
+        return np.argmax(self._log_posterior(X, self._weighted_log_prob(X)), axis=1)
 
     def bic(self, X: Any) -> float:
         """Bayesian information criterion ``-2 log L + p log N`` (lower is better).

@@ -22,23 +22,24 @@ average), and the covariance update (24) is centred on the **old** mean
 ``theta_mu``, as printed: it measures how far the good samples lie from where
 the search started, not their spread about the new mean.
 
-Three ways of updating the exploration are offered (``covar_update``):
+Four ways of updating the exploration are offered (``covar_update``):
 
-``"pibb"``
-    eq 24. The weights concentrate on the few cheapest samples (with
+``"pibb"`` (default)
+    eq 24 low-pass filtered, ``Sigma <- (1 - lr) Sigma + lr Sigma^new``, as
+    the reference implementation dmpbbo's covariance adaptation offers (its
+    ``learning_rate``), with ``lr = 0.1`` unless ``learning_rate`` says
+    otherwise: the exploration follows the shape of the cost (it stretches
+    along a valley and narrows across it) without collapsing within a few
+    updates. ``learning_rate=1`` is eq 24 as printed.
+``"printed"``
+    eq 24 as printed (``lr = 1``). The weights concentrate on the few cheapest samples (with
     ``h = 10`` a sample whose cost is a tenth of the batch's range above the
     best already gets ``e^-1`` of its weight), so ``Sigma^new`` is the spread
     of a handful of samples about the old mean: of rank at most ``K`` and,
     in more than a few dimensions, smaller than ``Sigma`` at every update.
     The exploration then collapses geometrically, often long before the
     optimum is reached (``tests/test_pibb.py`` shows it on a quadratic).
-    This is the behaviour of the published update, kept as such. With
-    ``learning_rate`` < 1 the update is low-pass filtered,
-    ``Sigma <- (1 - lr) Sigma + lr Sigma^new``, as the reference
-    implementation dmpbbo's covariance adaptation offers (its
-    ``learning_rate``): the exploration then follows the shape of the cost
-    (it stretches along a valley and narrows across it) without collapsing
-    within a few updates.
+    This is the behaviour of the published update, kept as such.
 ``"decay"``
     The mean is updated by eq 23 and the covariance is multiplied by
     ``decay**2`` (the exploration's standard deviation by ``decay``), as the
@@ -62,13 +63,20 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lfdtext.base import BaseEstimator
+from lfdtext.base import BaseEstimator, SaveLoadMixin
+from lfdtext.persistence import check_psd, check_weights
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 
 __all__ = ["PIBB", "PIBBHistory", "cost_to_weights"]
 
-_COVAR_UPDATES = ("pibb", "decay", "fixed")
+_COVAR_UPDATES = ("pibb", "printed", "decay", "fixed")
 _DEFAULT_DECAY = 0.9
+_DEFAULT_LEARNING_RATE = 0.1
+#: Most samples per update (a policy search draws tens of them).
+MAX_SAMPLES = 10**6
+#: Most values the recorded history of one run may hold (samples plus covariances,
+#: 8 GB of float64).
+MAX_HISTORY_VALUES = 10**9
 
 
 def cost_to_weights(costs: Any, eliteness: float = 10.0) -> np.ndarray:
@@ -106,15 +114,28 @@ def cost_to_weights(costs: Any, eliteness: float = 10.0) -> np.ndarray:
     """
     J = check_array(costs, "costs", ndim=(1, 2))
     h = check_float(eliteness, "eliteness", minimum=0.0, strict_minimum=True)
-    lo = J.min(axis=-1, keepdims=True)
-    span = J.max(axis=-1, keepdims=True) - lo
-    safe = np.where(span > 0.0, span, 1.0)
-    P = np.exp(-h * (J - lo) / safe)   # in (0, 1]; the best sample has weight 1
+    P = np.exp(-h * _relative_costs(J))   # in (0, 1]; the best sample has weight 1
     return P / P.sum(axis=-1, keepdims=True)
 
 
+def _relative_costs(J: np.ndarray) -> np.ndarray:
+    """``(J - min J) / (max J - min J)`` along the last axis, in [0, 1] (0 where all equal).
+
+    Overflow-safe: the costs are first divided by the power of two at or
+    above their largest magnitude (exact in binary floating point), so finite
+    costs as large as ``+-1.7e308``, whose span itself overflows, still give
+    the same ratios.
+    """
+    top = np.max(np.abs(J), axis=-1, keepdims=True)
+    e = np.where(top > 1.0, np.frexp(top)[1], 0)
+    Js = np.ldexp(J, -e)
+    lo = Js.min(axis=-1, keepdims=True)
+    span = Js.max(axis=-1, keepdims=True) - lo
+    return (Js - lo) / np.where(span > 0.0, span, 1.0)
+
+
 @dataclass(frozen=True)
-class PIBBHistory:
+class PIBBHistory(SaveLoadMixin):
     """Everything a PI^BB run went through.
 
     Attributes
@@ -155,6 +176,33 @@ class PIBBHistory:
         P = self.means.shape[1]
         return np.sqrt(np.trace(self.covariances, axis1=1, axis2=2) / P)
 
+    # ------------------------------------------------------------ persistence
+    _NAMES = ("means", "covariances", "samples", "costs", "weights", "mean_costs")
+
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        return {name: getattr(self, name) for name in self._NAMES}, {}
+
+    @classmethod
+    def _from_state(cls, state: Any) -> "PIBBHistory":
+        """The history of a file written by ``save``: shapes consistent with
+        ``n_updates``, ``K`` and ``P``, covariances symmetric positive
+        semi-definite, weights of each update non-negative summing to 1."""
+        means = state.array("means", ndim=2)
+        n1, P = means.shape
+        if n1 == 0 or P == 0:
+            raise ValueError(f"means must hold at least one mean of one entry, got {means.shape}")
+        cov = state.array("covariances", (n1, P, P))
+        samples = state.array("samples", (n1 - 1, None, P))
+        K = samples.shape[1]
+        costs = state.array("costs", (n1 - 1, K))
+        weights = state.array("weights", (n1 - 1, K))
+        mean_costs = state.array("mean_costs", (n1,))
+        check_psd(cov, "covariances")
+        for u in range(n1 - 1):
+            check_weights(weights[u], f"weights[{u}]")
+        return cls(means=means, covariances=cov, samples=samples, costs=costs,
+                   weights=weights, mean_costs=mean_costs)
+
 
 class PIBB(BaseEstimator):
     """PI^BB: reward-weighted averaging of Gaussian samples ([2]_, eqs 20-24).
@@ -162,12 +210,14 @@ class PIBB(BaseEstimator):
     Parameters
     ----------
     n_samples : int, default 15
-        Samples (rollouts) per update, ``K`` >= 2.
+        Samples (rollouts) per update, ``2 <= K <= MAX_SAMPLES`` (10^6),
+        checked by :meth:`optimize` before anything is allocated.
     eliteness : float, default 10
         ``h`` of the cost-to-weight map (eq 22), > 0.
-    covar_update : {"pibb", "decay", "fixed"}, default "pibb"
+    covar_update : {"pibb", "printed", "decay", "fixed"}, default "pibb"
         How the exploration changes (see the module notes): eq 24 with the old
-        mean, a geometric decay, or none.
+        mean, low-pass filtered by ``learning_rate`` (``"pibb"``) or as printed
+        (``"printed"``), a geometric decay, or none.
     decay : float, optional
         Factor on the exploration's standard deviation per update for
         ``covar_update="decay"`` (covariance times ``decay**2``), in (0, 1];
@@ -175,7 +225,17 @@ class PIBB(BaseEstimator):
     learning_rate : float, optional
         Weight ``lr`` in (0, 1] of eq 24's covariance in the filtered update
         ``Sigma <- (1 - lr) Sigma + lr Sigma^new`` for ``covar_update="pibb"``;
-        default 1 (eq 24 as printed). Only valid with ``"pibb"``.
+        default 0.1 (``1`` is eq 24 as printed). Only valid with ``"pibb"``.
+
+        Why 0.1: on the quadratic ``||theta - 0.75||^2`` from ``theta0 = 0``,
+        ``sigma0 = 1``, 15 samples, 200 updates, seeds 0-9, the final cost of
+        the mean (mean, std over the 10 seeds) was, in 8 dimensions (start
+        4.5): 1.48 (0.77) with eq 24 as printed, 0.011 (0.004) with
+        ``lr = 0.05``, 7.9e-5 (2.2e-5) with 0.1, 2.3e-9 (6.8e-10) with 0.2;
+        in 30 dimensions (start 16.9): 13.9 (1.7) printed, 1.37 (0.46) with
+        0.05, 0.20 (0.12) with 0.1, 1.21 (0.46) with 0.2, 3.26 (1.47) with
+        0.3; in 2 dimensions every rate from 0.05 reached 3e-5 or less. 0.1
+        is the one rate that was never far from the best in all three.
     random_state : None, int or numpy.random.Generator
         Source of the samples. An int gives the same run at every call of
         :meth:`optimize`.
@@ -215,7 +275,7 @@ class PIBB(BaseEstimator):
     # ------------------------------------------------------------------ checks
     def _check_params(self) -> float:
         """Check the settings; return the decay factor in effect (1 unless "decay")."""
-        check_int(self.n_samples, "n_samples", minimum=2)
+        check_int(self.n_samples, "n_samples", minimum=2, maximum=MAX_SAMPLES)
         check_float(self.eliteness, "eliteness", minimum=0.0, strict_minimum=True)
         if self.covar_update not in _COVAR_UPDATES:
             raise ValueError(
@@ -257,13 +317,19 @@ class PIBB(BaseEstimator):
     @staticmethod
     def _evaluate(cost: Callable, thetas: np.ndarray) -> np.ndarray:
         out = cost(thetas)
-        J = np.asarray(out, dtype=float)
+        J = check_array(out, "cost's return value", ndim=(0, 1, 2), min_rows=0,
+                        allow_nonfinite=True)
         if J.shape != (thetas.shape[0],):
             raise ValueError(
                 f"cost must return one value per row of its (n, P) argument, i.e. shape "
                 f"({thetas.shape[0]},), got shape {J.shape}")
         if not np.all(np.isfinite(J)):
-            raise ValueError("cost returned NaN or infinity")
+            bad = np.flatnonzero(~np.isfinite(J))
+            top = float(np.max(np.abs(thetas[bad[0]])))
+            raise ValueError(
+                f"cost returned NaN or infinity for {bad.size} of {J.size} parameter vectors "
+                f"(the first has entries up to {top:.3g} in magnitude); check cost, or "
+                f"theta0 and sigma0 if such parameters are out of its range")
         return J
 
     @staticmethod
@@ -311,14 +377,21 @@ class PIBB(BaseEstimator):
             If ``cost`` is not callable.
         """
         decay = self._check_params()
-        lr = 1.0 if self.learning_rate is None else check_float(
+        lr = (1.0 if self.covar_update == "printed" else _DEFAULT_LEARNING_RATE) \
+            if self.learning_rate is None else check_float(
             self.learning_rate, "learning_rate", minimum=0.0, maximum=1.0, strict_minimum=True)
         if not callable(cost):
             raise TypeError(f"cost must be callable, got {type(cost).__name__}")
         mean = check_array(theta0, "theta0", ndim=1)
         P = mean.size
-        Sigma = self._check_sigma0(sigma0, P)
         n_updates = check_int(n_updates, "n_updates", minimum=1)
+        history = n_updates * int(self.n_samples) * P + (n_updates + 1) * P * (P + 1)
+        if history > MAX_HISTORY_VALUES:   # checked before Sigma (P, P) is built
+            raise ValueError(f"n_updates={n_updates} updates of n_samples={self.n_samples} "
+                             f"samples of {P} parameters need a history of {history:.4g} "
+                             f"values; at most MAX_HISTORY_VALUES = {MAX_HISTORY_VALUES:.0e} "
+                             "(fewer updates, samples or parameters)")
+        Sigma = self._check_sigma0(sigma0, P)
         rng = check_random_state(self.random_state)
         K, h = int(self.n_samples), float(self.eliteness)
 
@@ -334,12 +407,11 @@ class PIBB(BaseEstimator):
             J = self._evaluate(cost, np.vstack([mean[None], thetas]))              # eq 21
             mean_costs[u] = J[0]
             J = J[1:]
-            span = J.max() - J.min()
-            w = np.exp(-h * (J - J.min()) / (span if span > 0.0 else 1.0))       # eq 22
+            w = np.exp(-h * _relative_costs(J))                                     # eq 22
             w /= w.sum()
             samples[u], costs[u], weights[u] = thetas, J, w
             new_mean = w @ thetas                                                   # eq 23
-            if self.covar_update == "pibb":
+            if self.covar_update in ("pibb", "printed"):
                 E = thetas - mean                                                   # old mean
                 S24 = (E * w[:, None]).T @ E                                        # eq 24
                 Sigma = (1.0 - lr) * Sigma + lr * 0.5 * (S24 + S24.T)

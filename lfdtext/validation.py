@@ -20,7 +20,16 @@ __all__ = [
     "check_float",
     "check_random_state",
     "check_indices",
+    "check_magnitude",
+    "check_finite_result",
+    "MAX_MAGNITUDE",
 ]
+
+#: Largest magnitude accepted in data whose squares a model forms (distances,
+#: covariances, kernels): ``1e150`` squared leaves eight decades of float64
+#: (whose largest value is about ``1.8e308``) for sums over samples and
+#: dimensions, whereas ``1e154`` squared already overflows.
+MAX_MAGNITUDE = 1e150
 
 
 def check_array(
@@ -210,3 +219,43 @@ def check_indices(value: Any, name: str, n_dims: int) -> np.ndarray:
     if np.unique(idx).size != idx.size:
         raise ValueError(f"{name} must not repeat a dimension, got {idx.tolist()}")
     return idx
+
+
+def check_magnitude(arr: np.ndarray, name: str, limit: float = MAX_MAGNITUDE,
+                    hint: str = "", remedy: str | None = None) -> None:
+    """Raise if a finite array holds values whose squares would overflow.
+
+    Parameters
+    ----------
+    arr : numpy.ndarray
+        A checked (finite, float) array.
+    name : str
+        The argument's name, for the error message.
+    limit : float, default :data:`MAX_MAGNITUDE`
+        The largest magnitude accepted.
+    hint : str, optional
+        Appended to the message (e.g. another way out than rescaling).
+    remedy : str, optional
+        What to do, in place of the default ``"rescale <name>"``.
+    """
+    top = float(np.max(np.abs(arr), initial=0.0))
+    if top > limit:
+        raise ValueError(f"{name} is too large in magnitude: values up to {top:.3g} exceed "
+                         f"{limit:.0e}, beyond which the squared distances and covariances of "
+                         f"this model overflow float64; {remedy or 'rescale ' + name}{hint}")
+
+
+def check_finite_result(result: Any, name: str, given: Any, what: str = "the prediction"
+                        ) -> None:
+    """Raise instead of returning a result that holds NaN or infinity.
+
+    ``given`` is the (checked) argument the result was computed from; the
+    message names it and the largest magnitude it holds, so a caller can
+    tell an input far outside the data from a broken model.
+    """
+    parts = result if isinstance(result, tuple) else (result,)
+    if all(np.all(np.isfinite(p)) for p in parts):
+        return
+    top = float(np.max(np.abs(np.asarray(given, dtype=float)), initial=0.0))
+    raise ValueError(f"{name}: values up to {top:.3g} make {what} overflow float64 (it would "
+                     f"hold NaN or infinity); rescale {name} or the training data")

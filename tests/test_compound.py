@@ -187,6 +187,51 @@ def test_sequence_bad_inputs(l_path):
         sequence_dmps(dmps, W, [1.0, 1.0], overlap=1.0)
     with pytest.raises(ValueError, match="dt"):
         sequence_dmps(dmps, W, [1.0, 1.0], dt=2.0)
+    with pytest.raises(ValueError, match=r"durations / dt.*MAX_STEPS = 1e\+08"):
+        sequence_dmps(dmps, W, [1e9, 1.0], dt=1e-3)       # refused before any allocation
+    with pytest.raises(ValueError, match="MAX_STEPS"):
+        sequence_dmps(dmps, W, [1e300, 1e300], dt=1e-3)
+
+
+def test_many_overlapping_pieces_are_the_superposition_of_the_rollouts():
+    # oracle: eq. (eq-compound-join) summed sample by sample over all pieces, each piece
+    # DMP.rollout (settle=0) less its residual along the minimum-jerk ramp
+    rng = np.random.default_rng(3)
+    n_p, dt = 9, 0.004
+    dmps = [line_dmp(bend=b) for b in rng.uniform(-0.3, 0.3, n_p)]
+    W = np.cumsum(np.vstack([[0.0, 0.0], rng.normal(size=(n_p, 2))]), axis=0)
+    T = rng.uniform(0.3, 0.9, n_p)
+    seq = sequence_dmps(dmps, W, T, overlap=0.5, dt=dt, settle=0.0)
+    N = len(seq.t)
+    ref = np.repeat(W[:1], N, axis=0)
+    for i, d in enumerate(dmps):
+        steps = int(np.rint(T[i] / dt))
+        _, Y = d.rollout(start=W[i], goal=W[i + 1], duration=steps * dt, dt=dt)
+        u = np.linspace(0.0, 1.0, len(Y))
+        Y = Y - (10 * u**3 - 15 * u**4 + 6 * u**5)[:, None] * (Y[-1] - W[i + 1])
+        held = np.empty((N, 2))
+        a = seq.onsets[i]
+        for k in range(N):                     # y_i held at w_i before, w_{i+1} after
+            held[k] = W[i] if k < a else (Y[k - a] if k - a < len(Y) else W[i + 1])
+        ref += held - W[i]
+    np.testing.assert_allclose(seq.y, ref, rtol=0, atol=1e-12)
+    assert np.all(np.diff(seq.onsets) > 0) and np.allclose(seq.y[-1], W[-1], atol=1e-12)
+
+
+def test_a_minute_of_pieces_at_1khz_in_linear_memory():
+    import tracemalloc
+
+    dmps = [line_dmp(bend=0.2 * (-1) ** i) for i in range(30)]
+    W = np.column_stack([np.arange(31.0), np.zeros(31)])
+    tracemalloc.start()
+    try:
+        seq = sequence_dmps(dmps, W, np.full(30, 2.0), overlap=0.3, dt=1e-3)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert len(seq.t) > 42_000 and np.all(np.isfinite(seq.y))
+    assert peak < 10e6, f"peak {peak / 1e6:.1f} MB"        # Y, V and the jumps: 2 MB each
+    np.testing.assert_allclose(seq.y[-1], W[-1], atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- composition

@@ -1,7 +1,10 @@
 """Shipped data sets load, match their documented shapes, and are checksum-guarded."""
 from __future__ import annotations
 
+import importlib.resources
 import shutil
+import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -85,3 +88,29 @@ def test_missing_file_is_named(data_copy):
 def test_unknown_relative_path():
     with pytest.raises(ValueError, match="relative"):
         datasets.data_path("nope.npz")
+
+
+def test_data_are_the_package_lfdtext_data(monkeypatch):
+    """Without $LFDTEXT_DATA the files come from lfdtext.data, which in a checkout is data/."""
+    monkeypatch.delenv("LFDTEXT_DATA", raising=False)
+    repo_data = Path(__file__).resolve().parents[1] / "data"
+    assert datasets.data_dir().resolve() == repo_data.resolve()
+    assert datasets.data_path("sarcos/sarcos.npz").resolve() == (repo_data / "sarcos" / "sarcos.npz").resolve()
+    for rel in datasets.CHECKSUMS:      # every recorded file is there and matches
+        assert datasets.data_path(rel).is_file()
+
+
+def test_environment_variable_overrides(data_copy):
+    assert datasets.data_dir() == data_copy
+    assert datasets.data_path("hanzi/poem.json") == data_copy / "hanzi" / "poem.json"
+
+
+def test_data_inside_a_zip_archive_is_an_error(tmp_path, monkeypatch):
+    monkeypatch.delenv("LFDTEXT_DATA", raising=False)
+    archive = tmp_path / "lfdtext.zip"
+    with zipfile.ZipFile(archive, "w") as zf:
+        zf.writestr("lfdtext/data/__init__.py", "")
+    monkeypatch.setattr(importlib.resources, "files",
+                        lambda name: zipfile.Path(archive, "lfdtext/data/"))
+    with pytest.raises(datasets.DataFileError, match="not on the file system.*LFDTEXT_DATA"):
+        datasets.data_dir()

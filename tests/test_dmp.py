@@ -361,7 +361,7 @@ def test_approximator_errors():
         DMP(approximator=LWR(3)).rollout_batch(np.zeros(6), "offsets")
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 40])
+@pytest.mark.parametrize("n", [1, 2, 3, 40, 256, 257, 258, 300])
 def test_integrate_states_against_scipy_dlsim(n):
     """The filter form of the exact recurrence against scipy's discrete-time simulator."""
     from scipy.signal import dlsim
@@ -383,3 +383,196 @@ def test_integrate_states_against_scipy_dlsim(n):
                             x0=[e0[b, d], 0.0])
             np.testing.assert_allclose(e[b, :, d], x[:, 0], rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(z[b, :, d], x[:, 1], rtol=1e-12, atol=1e-12)
+
+
+# ---------------------------------------------------------------- linear-cost rollouts
+def _dense_oracle(alpha, beta, tau, dt, e0, f):
+    """The exact discrete system unrolled densely, as the convolution it is: the step
+    maps from the exponential of the augmented matrix, ``A^k`` by repeated
+    products, and one product with the (n - 1, n - 1) lower-triangular Toeplitz
+    matrix of the impulse response ``A^m b``. O(n^2): short horizons only."""
+    from scipy.linalg import expm, toeplitz
+
+    M = np.zeros((3, 3))
+    M[0, 1], M[1, 0], M[1, 1], M[1, 2] = 1 / tau, -alpha * beta / tau, -alpha / tau, 1 / tau
+    E = expm(M * dt)
+    A, b = E[:2, :2], E[:2, 2]
+    n = f.shape[-2] + 1
+    powers = [np.eye(2)]
+    for _ in range(n - 1):
+        powers.append(A @ powers[-1])
+    powers = np.array(powers)                               # (n, 2, 2)
+    h = powers[:-1] @ b                                      # (n - 1, 2)
+    out = []
+    for s in (0, 1):
+        x = powers[:, s, 0][:, None] * e0[..., None, :]
+        x = np.broadcast_to(x, np.broadcast_shapes(x.shape, f.shape[:-2] + (n, f.shape[-1])))
+        x = x.copy()
+        x[..., 1:, :] += toeplitz(h[:, s], np.zeros(n - 1)) @ f
+        out.append(x)
+    return out
+
+
+@pytest.mark.parametrize("n", [1, 2, 65, 257, 258, 322, 1000, 2001])
+def test_integrate_states_equals_the_dense_convolution(n):
+    """Every block length, across block boundaries, batched, slow and fast dynamics."""
+    from lfdtext.dmp import _exact_step_maps, integrate_states
+
+    rng = np.random.default_rng(n)
+    for tau, dt in ((0.8, 0.01), (20.0, 1e-3)):
+        Ad, Bd = _exact_step_maps(25.0, 6.25, tau, dt)
+        e0 = rng.normal(size=(3, 2))
+        f = 50.0 * rng.normal(size=(3, n - 1, 2))
+        e_ref, z_ref = _dense_oracle(25.0, 6.25, tau, dt, e0, f)
+        e, z = integrate_states(Ad, Bd, e0, f)
+        scale = max(np.abs(e_ref).max(), 1.0)
+        np.testing.assert_allclose(e, e_ref, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(z, z_ref, rtol=0, atol=1e-12 * max(np.abs(z_ref).max(), 1.0))
+        e_only, none = integrate_states(Ad, Bd, e0, f, velocity=False)
+        assert none is None
+        np.testing.assert_allclose(e_only, e, rtol=0, atol=1e-14 * scale)
+        # one start for a batch of forcings, one forcing for a batch of starts
+        e1, _ = integrate_states(Ad, Bd, e0[0], f)
+        np.testing.assert_allclose(e1, _dense_oracle(25.0, 6.25, tau, dt, e0[0], f)[0],
+                                   rtol=0, atol=1e-12 * scale)
+        e2, _ = integrate_states(Ad, Bd, e0, f[0])
+        np.testing.assert_allclose(e2, _dense_oracle(25.0, 6.25, tau, dt, e0, f[0])[0],
+                                   rtol=0, atol=1e-12 * scale)
+
+
+def _basis_forcing(dmp, t_mid, tau):
+    """The gated forcing term of a built-in (least-squares) DMP from its formulas."""
+    if dmp.variant == "ijspeert":
+        x = np.exp(-dmp.alpha_s * t_mid / tau)
+        gate = x
+    else:
+        x = np.minimum(t_mid / tau, 1.0)
+        gate = 1.0 / (1.0 + np.exp(dmp.alpha_h * (t_mid / tau - 1.0)))
+    psi = np.exp(-dmp.widths_ * (x[:, None] - dmp.centers_) ** 2)
+    return gate[:, None] * (psi / psi.sum(axis=1, keepdims=True)) @ dmp.weights_
+
+
+@pytest.mark.parametrize("variant", ["ijspeert", "munzer"])
+def test_rollout_at_1khz_equals_the_dense_route(variant):
+    """A 1.5 s movement at 1 kHz (1501 samples, 24 blocks) against the dense formula."""
+    dmp = DMP(30, variant=variant).fit(T, _curve())
+    goals = np.array([[1.3, 0.2], [0.4, -0.8]])
+    t, Y = dmp.rollout(goal=goals, duration=1.5, dt=1e-3)
+    assert Y.shape == (2, 1501, 2) and Y.flags.c_contiguous
+    tau, dt = 1.5, 1e-3
+    f_ref = _basis_forcing(dmp, np.arange(1500) * dt + 0.5 * dt, tau)
+    for b in range(2):
+        d_ref, d_new = dmp.goal_ - dmp.start_, goals[b] - dmp.start_
+        scale = np.where(np.abs(d_ref) < 1e-6 * dmp.amplitude_, 1.0, d_new / d_ref)
+        e, _ = _dense_oracle(dmp.alpha, dmp.alpha / 4, tau, dt, dmp.start_ - goals[b],
+                             f_ref * scale)
+        np.testing.assert_allclose(Y[b], goals[b] + e, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(t, np.arange(1501) * 1e-3, atol=1e-15)
+
+
+def test_rollout_equals_an_ode_solver_with_the_forcing_held_over_each_step():
+    """The discrete map is exact: integrate the ODE step by step with the held value."""
+    from scipy.integrate import solve_ivp
+
+    dmp = DMP(15, variant="munzer").fit(T, _curve())
+    tau, dt = 1.2, 0.006
+    t, Y = dmp.rollout(goal=[1.5, 0.5], duration=tau, dt=dt)
+    g = np.array([1.5, 0.5])
+    scale = np.where(np.abs(dmp.goal_ - dmp.start_) < 1e-9, 1.0,
+                     (g - dmp.start_) / np.where(np.abs(dmp.goal_ - dmp.start_) < 1e-9, 1.0,
+                                                 dmp.goal_ - dmp.start_))
+    f = _basis_forcing(dmp, t[:-1] + 0.5 * dt, tau) * scale
+    a, b = dmp.alpha, dmp.alpha / 4
+    state = np.r_[dmp.start_, 0.0, 0.0]
+    for k in range(0, len(t) - 1):
+        def rhs(_, u, fk=f[k]):
+            return np.r_[u[2:] / tau, (a * (b * (g - u[:2]) - u[2:]) + fk) / tau]
+        state = solve_ivp(rhs, (0.0, dt), state, method="DOP853", rtol=1e-13,
+                          atol=1e-14).y[:, -1]
+        if k % 40 == 0 or k == len(t) - 2:
+            np.testing.assert_allclose(Y[k + 1], state[:2], rtol=0, atol=1e-10)
+
+
+def test_a_minute_at_1khz_in_linear_memory():
+    """60 001 samples: the dense route needed 29 GB; this one stays within 10 MB."""
+    import tracemalloc
+
+    dmp = DMP(30).fit(T, _curve())
+    tracemalloc.start()
+    try:
+        t, Y = dmp.rollout(duration=60.0, dt=1e-3)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert Y.shape == (60001, 2) and np.all(np.isfinite(Y))
+    assert peak < 10e6, f"peak {peak / 1e6:.1f} MB"
+    # the path does not depend on the speed: the 1 s rollout sampled at the same phases
+    _, Y1 = dmp.rollout(duration=1.0, dt=1e-3 / 60)
+    np.testing.assert_allclose(Y, Y1, atol=1e-9)
+
+
+def test_rollout_size_budget_and_bad_steps():
+    from lfdtext.dmp import MAX_STEPS, MAX_VALUES
+
+    dmp = DMP(10).fit(T, _curve())
+    with pytest.raises(ValueError, match=r"duration / dt.*MAX_STEPS = 1e\+08"):
+        dmp.rollout(duration=1e9, dt=1e-3)
+    with pytest.raises(ValueError, match="MAX_STEPS"):
+        dmp.rollout(duration=1e300, dt=1e-300)
+    with pytest.raises(ValueError, match="MAX_STEPS"):
+        dmp.rollout(dt=1e-9)
+    with pytest.raises(ValueError, match="MAX_VALUES"):       # 20 000 x 10^5 x 2 values
+        dmp.rollout(goal=np.ones((20_000, 2)), duration=100.0, dt=1e-3)
+    assert MAX_STEPS == 10**8 and MAX_VALUES == 10**9
+    for bad in ("0.01", None, [0.01]):
+        if bad is not None:
+            with pytest.raises(TypeError, match="dt"):
+                dmp.rollout(dt=bad)
+        with pytest.raises(TypeError, match="duration"):
+            dmp.rollout(duration=bad if bad is not None else "1")
+    with pytest.raises(TypeError, match="duration"):
+        dmp.rollout(duration=True)
+    for bad in (0.0, -1e-3, np.nan, np.inf):
+        with pytest.raises(ValueError, match="dt"):
+            dmp.rollout(dt=bad)
+        with pytest.raises(ValueError, match="duration"):
+            dmp.rollout(duration=bad)
+    with pytest.raises(ValueError, match="smaller than duration"):
+        dmp.rollout(duration=1.0, dt=3.0)
+
+
+def test_rollout_rejects_strings_as_scale():
+    dmp = DMP(10, scaling="none").fit(T, _curve())
+    for bad in ("2", ["a", "b"], [[1, 0], ["0", 1]], "abc"):
+        with pytest.raises(TypeError, match="scale"):
+            dmp.rollout(scale=bad)
+    with pytest.raises(ValueError, match="scale"):
+        dmp.rollout(scale=[1.0, np.nan])
+    _, Y = dmp.rollout(scale=np.float32(2.0))
+    np.testing.assert_allclose(Y, dmp.rollout(scale=[2.0, 2.0])[1], atol=1e-12)
+
+
+def test_rollout_batch_at_1khz_equals_the_dense_route_and_is_budgeted():
+    from lfdtext.approximators import LWR
+    from lfdtext.dmp import MAX_VALUES
+
+    t, Y = _viapoint_demo()
+    dmp = DMP(variant="munzer", approximator=LWR(6)).fit(t, Y)
+    sel = ("offsets", "slopes")
+    th = dmp.parameter_vector(sel)
+    thetas = th + 0.3 * np.random.default_rng(1).normal(size=(4, th.size))
+    tb, Yb = dmp.rollout_batch(thetas, sel, duration=2.5, dt=1e-3)   # 2 chunks, 40 blocks
+    assert Yb.shape == (4, 2501, 2)
+    tm = tb[:-1] + 0.5e-3
+    gate = 1.0 / (1.0 + np.exp(10.0 * (tm / 2.5 - 1.0)))      # Munzer's sigmoid, alpha_h = 10
+    for s in range(4):
+        one = dmp.with_parameter_vector(thetas[s], sel)
+        f = gate[:, None] * np.column_stack([m.predict(np.minimum(tm / 2.5, 1.0))
+                                             for m in one.approximators_])
+        e, _ = _dense_oracle(25.0, 6.25, 2.5, 1e-3, dmp.start_ - dmp.goal_, f)
+        np.testing.assert_allclose(Yb[s], dmp.goal_ + e, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="MAX_VALUES"):
+        dmp.rollout_batch(np.tile(th, (10_000, 1)), sel, duration=100.0, dt=1e-3)
+    with pytest.raises(ValueError, match="MAX_STEPS"):
+        dmp.rollout_batch(th, sel, duration=1e9, dt=1e-3)
+    assert 10_000 * 100_001 * 2 > MAX_VALUES

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfdtext.experiments import registry
+from lfdtext.datasets import sarcos_split
+from lfdtext.experiments import registry, single_blas_thread
 from lfdtext.experiments import multitask_gp as invdyn
 
 
@@ -13,15 +14,15 @@ def test_registered():
 
 
 def test_sarcos_split_is_fixed_and_disjoint():
-    X, Y, pool, test = invdyn.sarcos_split()
+    X, Y, pool, test = sarcos_split()
     assert X.shape == (4449, 21) and Y.shape == (4449, 7)
     assert len(test) == 1000 and len(pool) == 3449
     assert np.intersect1d(pool, test).size == 0
     assert np.array_equal(np.sort(np.concatenate([pool, test])), np.arange(4449))
-    _, _, pool2, test2 = invdyn.sarcos_split()
+    _, _, pool2, test2 = sarcos_split()
     np.testing.assert_array_equal(test, test2)
     with pytest.raises(ValueError, match="n_test"):
-        invdyn.sarcos_split(n_test=0)
+        sarcos_split(n_test=0)
 
 
 def test_learning_curves_shapes_and_sanity():
@@ -119,7 +120,7 @@ def test_iiwa_residual_learning_on_held_out_trajectories():
 def test_full_scale_uses_the_rows_that_exist():
     """The chapter and book/reproducing.md say: no 10000-row run; --full draws
     its largest training set (n = 1100) from the 3449-row pool."""
-    _, _, pool, _ = invdyn.sarcos_split()
+    _, _, pool, _ = sarcos_split()
     full = invdyn.SETTINGS["full"]
     assert list(full["sizes"]) == list(range(100, 1200, 100))
     assert max(full["sizes"]) <= len(pool) < 10_000
@@ -163,11 +164,11 @@ def test_a_sarcos_session_is_the_two_models_fitted_on_its_rows():
     """One session against GPR and MultiTaskGP fitted here on the same rows and seed."""
     from lfdtext.gp import GPR, MultiTaskGP, nmse
 
-    X, Y, pool, test = invdyn.sarcos_split()
+    X, Y, pool, test = sarcos_split()
     rows = pool[:25]
     out = invdyn.sarcos_session(dict(n=25, repeat=0, rows=rows.tolist(), fit_seed=7,
                                      n_restarts=0), 0)
-    with invdyn.single_threaded_blas():
+    with single_blas_thread():
         g = GPR(n_restarts=0, random_state=7).fit(X[rows], Y[rows])
         mt = MultiTaskGP(n_restarts=0, random_state=7).fit(X[rows], Y[rows])
         np.testing.assert_allclose(out["gpr"], nmse(Y[test], g.predict(X[test])), rtol=1e-10)

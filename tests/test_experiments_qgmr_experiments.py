@@ -194,18 +194,36 @@ def test_tiny_scores_are_the_scores_of_the_stored_paths(tiny):
         np.testing.assert_allclose(r.V[:len(v)], v, rtol=1e-12)
 
 
-def test_tiny_tables_print_the_computed_numbers(tiny):
+def test_tiny_tables_print_the_computed_numbers(tiny, tmp_path):
     t = qt.tables(tiny)
     assert set(t) == {"table2", "per_q", "table4", "table3", "noise"}
     t2 = t["table2"]
     assert t2.column("task") == ["figure8", "figure8", "letter", "letter", "figure8-human"]
     for row, r in zip(t2.rows, tiny.evals.values()):
-        assert row[2] == f"{r.hold:.3g}"
-        assert row[-2] == f"{r.lgpr:.3g}"
-    assert t2.rows[0][-1].startswith("0.00037")               # published, cited
+        # numbers, not text, in columns of their own
+        assert row[t2.columns.index("hold start (baseline)")] == r.hold
+        assert row[t2.columns.index("LGP")] == r.lgpr
+        m = r.mse["GMR"][0]                       # one Q: the best
+        finite = m[np.isfinite(m)]
+        assert row[t2.columns.index("GMR best Q")] == 3
+        assert row[t2.columns.index("GMR diverged")] == m.size - finite.size
+        if finite.size:
+            assert row[t2.columns.index("GMR mean")] == pytest.approx(np.mean(finite), rel=1e-12)
+    pub = t2.column("published GMR (NAO L8)")
+    assert pub[0] == 3.7e-4 and pub[2] is None                # published, cited; none for letters
+    shown = t2.to_markdown()
+    assert "| 0.00037 | 0.00024 | 6.9e-05 |" in shown and "| — | — | — |" in shown
     for row, r in zip(t["table4"].rows, tiny.evals.values()):
         p = qt.student_t_pvalue(r.mse["GMR"][0], r.mse["QGMR"][0])
-        assert row[3] == f"{p:.2g}"
+        np.testing.assert_equal(row[3], p)
+    # the CSV keeps every digit: read back, the numbers are the table's
+    import csv
+    t2.to_csv(tmp_path / "table2.csv")
+    with open(tmp_path / "table2.csv", newline="", encoding="utf-8") as fh:
+        back = list(csv.reader(fh))
+    assert back[0] == t2.columns
+    for got, row in zip(back[1:], t2.rows):
+        assert float(got[2]) == row[2] and int(got[5]) == row[5] and got[-1] in ("", repr(row[-1]))
     assert set(tiny.phi) == set(tiny.evals)
     for v in tiny.phi.values():
         assert np.all(v.gap[np.isfinite(v.gap)] >= 0)
@@ -234,20 +252,26 @@ def test_tiny_table3_by_hand(tiny):
         m = r.mse["GMR"][0]                       # one Q: the best
         order = np.argsort(np.where(np.isfinite(m), m, np.inf))
         seed = int(order[len(m) // 2])
-        assert row[2] == f"{m[seed]:.3g}"
+        assert row[2] == m[seed]
         path = r.paths[("GMR", 3, seed)]
         if np.isfinite(path).all():
             ref_tip = r.task.fk(r.ref)
             tip = dtw_align(ref_tip, [r.task.fk(path)])[0]
             ee = np.mean(np.sum((100 * (tip - ref_tip)) ** 2, axis=1))
-            assert float(row[3]) == pytest.approx(ee, rel=1e-2)
-            lever = float(row[6].split(" / ")[0])
-            assert lever == pytest.approx(np.sqrt(ee / m[seed]), rel=1e-2)
-            pct = float(row[7].split(" / ")[0])
-            assert pct == pytest.approx(100 * np.sqrt(ee) / tiny.reach_cm, rel=2e-2)
+            assert row[3] == pytest.approx(ee, rel=1e-9)
+            lever = row[t3.columns.index("lever arm GMR (cm)")]
+            assert lever == pytest.approx(np.sqrt(ee / m[seed]), rel=1e-9)
+            pct = row[t3.columns.index("RMS end-effector error GMR (% of reach)")]
+            assert pct == pytest.approx(100 * np.sqrt(ee) / tiny.reach_cm, rel=1e-9)
     # the published columns from the paper's Table III: lever arm sqrt(0.0206 / 3.5e-4) cm
-    assert t3.rows[0][10] == "7.7 / 7.3" and t3.rows[1][10] == "7 / 4"
-    assert t3.rows[0][11] == f"{100 * np.sqrt(0.0206) / 21.87:.2g} / {100 * np.sqrt(0.0032) / 21.87:.2g}"
+    lever_g = t3.column("published lever arm GMR (cm)")
+    lever_q = t3.column("published lever arm QGMR (cm)")
+    assert lever_g[0] == pytest.approx(np.sqrt(0.0206 / 3.5e-4))
+    assert lever_q[1] == pytest.approx(np.sqrt(0.0571 / 0.0035))
+    shown = t3.to_markdown()
+    assert "| 7.7 | 7.3 |" in shown and "| 7 | 4 |" in shown
+    assert t3.column("published RMS end-effector error GMR (% of NAO reach)")[0] == pytest.approx(
+        100 * np.sqrt(0.0206) / 21.87)
 
 
 # ------------------------------------------------------------------ the sweep runner

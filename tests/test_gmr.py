@@ -138,6 +138,9 @@ def test_predict_one_equals_batch(cov_type):
         m1, c1 = model.predict_one(list(x), return_cov=True)
         np.testing.assert_allclose(m1, M[n], atol=1e-12)
         np.testing.assert_allclose(c1, C[n], atol=1e-12)
+    for bad in ("0.1 0.2 0.3", ["0.1", "0.2", "0.3"], None, [1j, 0.0, 0.0]):
+        with pytest.raises(TypeError, match="x must be 3 real number"):
+            model.predict_one(bad)
 
 
 def test_shapes_for_1d_and_2d_data():

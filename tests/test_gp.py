@@ -104,6 +104,58 @@ def test_gpr_optimised_likelihood_no_worse_than_sklearn():
     np.testing.assert_allclose(ours.predict(Xt), ref.predict(Xt), atol=1e-3)
 
 
+def _sklearn_random_starts_data():
+    """The data of scikit-learn's own ``test_random_starts``."""
+    rng = np.random.RandomState(0)
+    X = rng.randn(25, 2) * 2 - 1
+    y = np.sin(X).sum(axis=1) + np.sin(3 * X).sum(axis=1) + rng.normal(scale=0.1, size=25)
+    return X, y
+
+
+@pytest.mark.filterwarnings("ignore:The optimal value found")
+def test_gpr_restarts_do_as_well_as_sklearn_restarts():
+    # scikit-learn's test_random_starts problem and bounds, 4 restarts, seeds 0-9:
+    # the best log marginal likelihood found, averaged over the seeds, is at
+    # least scikit-learn's (restarts near the start found the best optimum in
+    # 1 of 10 seeds and averaged 3 below scikit-learn)
+    X, y = _sklearn_random_starts_data()
+    kernel = (ConstantKernel(1.0, (1e-2, 1e2)) * RBF([1.0, 1.0], [(1e-4, 1e2)] * 2)
+              + WhiteKernel(1e-5, (1e-5, 1e1)))
+    ours, ref = [], []
+    for seed in range(10):
+        m = GPR(length_scale=[1.0, 1.0], signal_variance=1.0, noise_variance=1e-5, n_restarts=4,
+                normalize=False, length_scale_bounds=(1e-4, 1e2),
+                signal_variance_bounds=(1e-2, 1e2), noise_variance_bounds=(1e-5, 1e1),
+                random_state=seed).fit(X, y)
+        ours.append(float(m.log_marginal_likelihood_))
+        gp = GaussianProcessRegressor(kernel, n_restarts_optimizer=4, random_state=seed).fit(X, y)
+        ref.append(gp.log_marginal_likelihood_value_)
+        # our optimum, scored by scikit-learn's likelihood, is the one we report
+        theta = np.log(np.concatenate([[m.signal_variance_], m.length_scale_,
+                                       [m.noise_variance_]]))
+        assert gp.log_marginal_likelihood(theta) == pytest.approx(ours[-1], abs=1e-6)
+    assert np.mean(ours) >= np.mean(ref) - 0.5
+    assert max(ours) >= max(ref) - 1e-3                 # the best optimum is found
+
+
+def test_gpr_restart_starts_are_drawn_inside_the_bounds():
+    from lfdtext.gp._common import _restart_starts
+    lo, hi = np.log([1e-2, 1e-3, 1e-6]), np.log([1e3, 1e3, 10.0])
+    theta0 = np.zeros(3)
+    starts = _restart_starts(theta0, lo, hi, 2000, np.random.default_rng(0))
+    assert starts[0] is theta0
+    S = np.array(starts[1:])
+    assert np.all(S >= lo) and np.all(S <= hi)
+    # uniform in log space: mean and spread of a uniform on [lo, hi]
+    assert np.all(np.abs(S.mean(0) - (lo + hi) / 2) < 0.05 * (hi - lo))
+    np.testing.assert_allclose(S.std(0), (hi - lo) / np.sqrt(12), rtol=0.05)
+    # unbounded coordinates keep the start
+    lo2, hi2 = np.array([-1.0, -np.inf]), np.array([1.0, np.inf])
+    S2 = np.array(_restart_starts(np.array([0.0, 0.7]), lo2, hi2, 5, np.random.default_rng(1)))
+    np.testing.assert_array_equal(S2[:, 1], 0.7)
+    assert len(set(S2[:, 0])) == 6
+
+
 @pytest.mark.filterwarnings("ignore:The optimal value found")
 @pytest.mark.parametrize("joint", [0, 1, 6])
 def test_gpr_reaches_sklearn_likelihood_on_sarcos_from_the_same_start(joint):

@@ -23,6 +23,8 @@ ORDER = ("data", "models", "robot", "writing", "experiments", "cli")
 LAYERS = {
     # data: reading data files, checking inputs, aligning and filtering recordings
     "lfdtext.datasets": "data",
+    "lfdtext._extras": "data",   # the optional libraries by extra, and their error message
+    "lfdtext._lazy": "data",     # package names imported on first use
     "lfdtext.validation": "data",
     "lfdtext.align": "data",
     "lfdtext.persistence": "data",
@@ -30,6 +32,7 @@ LAYERS = {
     # models: the estimators and the mathematics they share
     "lfdtext": "models",
     "lfdtext.base": "models",
+    "lfdtext.planar": "models",
     "lfdtext.kernels": "models",
     "lfdtext.gaussian": "models",
     "lfdtext.mixture": "models",
@@ -63,6 +66,8 @@ LAYERS = {
     # writing: teaching the robot to write characters
     "lfdtext.writing": "writing",
     "lfdtext.writing.demonstrations": "writing",
+    "lfdtext.writing.ink": "writing",
+    "lfdtext.writing.hands": "writing",
     "lfdtext.writing.segmentation": "writing",
     "lfdtext.writing.strokes": "writing",
     "lfdtext.writing.composition": "writing",

@@ -15,6 +15,17 @@ from lfdtext.writing.library_cache import (CACHE_FILE, LibraryCacheWarning, cach
                                            default_cache_dir, library_key)
 
 SETTINGS = {"n_components": 20, "repeats": 2, "random_state": 0}
+SOURCE_DIGEST = library_cache.source_digest   # the real one, before the fixture below
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _frozen_source():
+    """The package's source digest as at the start of this module, so that an edit of the
+    tree while the tests run does not make every cache file stale."""
+    digest = SOURCE_DIGEST()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(library_cache, "source_digest", lambda: digest)
+        yield
 
 
 @pytest.fixture(scope="module")
@@ -153,6 +164,138 @@ def test_unusable_cache_is_rebuilt_with_a_warning(cache, learned, damage):
     assert_same_library(StrokeLibrary.load(path), lib)
 
 
+def _zip_version_needed(path):
+    data = bytearray(path.read_bytes())
+    central = data.index(b"PK\x01\x02")
+    data[central + 6:central + 8] = b"\xff\x00"     # "version needed to extract": 25.5
+    path.write_bytes(bytes(data))
+
+
+def _local_header_magic(path):
+    data = bytearray(path.read_bytes())
+    data[0:4] = b"PK\x07\x07"                        # signature of the first local header
+    path.write_bytes(bytes(data))
+
+
+def _central_crc(path):
+    data = bytearray(path.read_bytes())
+    central = data.index(b"PK\x01\x02")
+    data[central + 16] ^= 0xFF                       # CRC-32 of the first entry
+    path.write_bytes(bytes(data))
+
+
+def _end_record(path):
+    data = bytearray(path.read_bytes())
+    end = data.rindex(b"PK\x05\x06")
+    data[end + 16:end + 20] = b"\xff\xff\xff\x7f"   # offset of the central directory
+    path.write_bytes(bytes(data))
+
+
+def _empty(path):
+    path.write_bytes(b"")
+
+
+def _flipped_bytes(path):
+    data = bytearray(path.read_bytes())
+    for i in range(100, len(data), len(data) // 7):
+        data[i] ^= 0x5A
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("damage", [_zip_version_needed, _local_header_magic, _central_crc,
+                                    _end_record, _empty, _flipped_bytes])
+def test_damaged_zip_structure_is_rebuilt_not_a_traceback(cache, learned, damage):
+    path = cache / CACHE_FILE
+    damage(path)
+    with pytest.warns(LibraryCacheWarning, match="unusable"):
+        lib = cached_library(cache)
+    assert len(learned) == 1
+    assert_same_library(StrokeLibrary.load(path), lib)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cached_library(cache)                        # the rebuilt file is used from now on
+    assert len(learned) == 1
+
+
+SLOW_WRITER = r"""
+import sys, time
+from pathlib import Path
+from lfdtext.persistence import atomic_write
+from lfdtext.writing import library_cache
+
+
+class SlowLibrary:   # writes like StrokeLibrary.save (atomic_write), and stops half-way
+    def save(self, path, metadata=None):
+        def write(fh):
+            fh.write(b"PK\x03\x04" + bytes(4096))
+            fh.flush()
+            print("writing", flush=True)
+            time.sleep(120)
+        atomic_write(path, write)
+
+
+library_cache._save_atomic(SlowLibrary(), Path(sys.argv[1]) / library_cache.CACHE_FILE, "key")
+"""
+
+
+def _temporaries(folder):
+    return sorted(p.name for pattern in library_cache.TEMP_PATTERNS for p in folder.glob(pattern))
+
+
+@pytest.mark.skipif(library_cache.fcntl is None, reason="advisory locks are POSIX")
+def test_kill_9_while_writing_leaves_no_temporary_after_the_next_call(cache, learned, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "out.txt"
+    with open(out, "w") as fh:
+        proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITER, str(cache)], stdout=fh)
+    try:
+        deadline = time.monotonic() + 60
+        while "writing" not in out.read_text() and time.monotonic() < deadline:
+            assert proc.poll() is None, "the writer ended early"
+            time.sleep(0.1)
+        assert len(_temporaries(cache)) == 1           # half a file, under a temporary name
+        assert library_cache.remove_abandoned_temporaries(cache) == []   # its writer is alive
+        assert len(_temporaries(cache)) == 1
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert len(_temporaries(cache)) == 1               # what kill -9 leaves
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lib = cached_library(cache)                    # the complete old file is still there
+    assert _temporaries(cache) == [] and sorted(p.name for p in cache.iterdir()) == [CACHE_FILE]
+    assert len(learned) == 0 and lib.primitives_
+
+
+def test_temporaries_of_earlier_versions_are_removed(cache, learned):
+    stale = [cache / ".stroke-library-abc123.npz", cache / f".{CACHE_FILE}.xyz789.tmp",
+             cache / ".stroke-library-extended.npz.q1w2e3.tmp"]
+    for p in stale:
+        p.write_bytes(b"half")
+    keep = cache / "notes.txt"
+    keep.write_text("not ours")
+    cached_library(cache)
+    assert sorted(p.name for p in cache.iterdir()) == sorted([CACHE_FILE, keep.name])
+
+
+def test_concurrent_builders_leave_one_valid_file_and_no_temporary(cache, learned):
+    from concurrent.futures import ThreadPoolExecutor
+
+    (cache / CACHE_FILE).unlink()
+    with ThreadPoolExecutor(4) as pool:
+        libs = list(pool.map(lambda _: cached_library(cache), range(8)))
+    assert all(lib.primitives_ for lib in libs) and 1 <= len(learned) <= 8
+    assert sorted(p.name for p in cache.iterdir()) == [CACHE_FILE]
+    assert_same_library(StrokeLibrary.load(cache / CACHE_FILE), libs[0])
+
+
 def test_no_cache_reads_and_writes_nothing(tmp_path, learned):
     folder = tmp_path / "c"
     cached_library(folder, use_cache=False)
@@ -197,7 +340,7 @@ def test_source_digest_follows_the_files(tmp_path, monkeypatch):
     monkeypatch.setattr(persistence, "__file__", str(pkg / "persistence.py"))
     oracle = hashlib.sha256(b"a.py" b"x = 1\n" b"persistence.py").hexdigest()
     assert persistence.source_digest() == oracle
-    assert library_cache.source_digest is persistence.source_digest   # one digest for all caches
+    assert SOURCE_DIGEST is persistence.source_digest   # one digest for all caches
     (pkg / "a.py").write_text("x = 2\n")
     assert persistence.source_digest() != oracle
 

@@ -119,7 +119,7 @@ def test_incomplete_files_raise_value_error(tmp_path):
     # a model file without its covariances
     partial = {k: v for k, v in contents.items() if k != "covariances"}
     np.savez(tmp_path / "partial.npz", **partial)
-    with pytest.raises(ValueError, match="not a valid GMM file: arrays missing"):
+    with pytest.raises(ValueError, match=r"partial.npz': array 'covariances' missing"):
         GMM.load(tmp_path / "partial.npz")
     # a header without its version entry
     headless = {k: v for k, v in contents.items() if k != "__version__"}
@@ -131,7 +131,7 @@ def test_incomplete_files_raise_value_error(tmp_path):
     with np.load(tmp_path / "r.npz") as f:
         contents = {k: v for k, v in dict(f).items() if k != "in_idx"}
     np.savez(tmp_path / "r2.npz", **contents)
-    with pytest.raises(ValueError, match="not a valid GMR file: array 'in_idx' missing"):
+    with pytest.raises(ValueError, match="r2.npz': array 'in_idx' missing"):
         GMR.load(tmp_path / "r2.npz")
     # a missing file names the path
     with pytest.raises(ValueError, match="nowhere"):

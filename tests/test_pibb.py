@@ -58,7 +58,7 @@ def _update_by_hand(samples, costs, old_mean, h):
 
 @pytest.mark.parametrize("h", [10.0, 3.0])
 def test_update_matches_equations_23_24_with_old_mean(h):
-    hist = PIBB(n_samples=7, eliteness=h, random_state=3).optimize(
+    hist = PIBB(n_samples=7, eliteness=h, covar_update="printed", random_state=3).optimize(
         quadratic([1.0, -2.0, 0.5]), np.zeros(3), np.diag([1.0, 0.5, 2.0]), n_updates=4)
     for u in range(4):
         mean, cov = _update_by_hand(hist.samples[u], list(hist.costs[u]), hist.means[u], h)
@@ -85,8 +85,27 @@ def test_learning_rate_filters_equation_24():
                                    rtol=1e-10, atol=1e-14)
     # lr = 1 is eq 24 as printed, bit for bit
     a = PIBB(learning_rate=1.0, random_state=2).optimize(quadratic([1.0, 2.0]), np.zeros(2), 1.0, 5)
-    b = PIBB(random_state=2).optimize(quadratic([1.0, 2.0]), np.zeros(2), 1.0, 5)
+    b = PIBB(covar_update="printed", random_state=2).optimize(
+        quadratic([1.0, 2.0]), np.zeros(2), 1.0, 5)
     np.testing.assert_array_equal(a.covariances, b.covariances)
+    # the default is the filtered update with lr = 0.1
+    c = PIBB(random_state=2).optimize(quadratic([1.0, 2.0]), np.zeros(2), 1.0, 5)
+    d = PIBB(learning_rate=0.1, random_state=2).optimize(quadratic([1.0, 2.0]), np.zeros(2), 1.0, 5)
+    np.testing.assert_array_equal(c.covariances, d.covariances)
+
+
+def test_default_update_converges_where_eq_24_as_printed_stalls():
+    """On an 8-D quadratic (optimum 0.75 in every coordinate, start cost 4.5)
+    the default reaches the known optimum (cost 0); eq 24 as printed stalls."""
+    opt = np.full(8, 0.75)
+    final = {"default": [], "printed": []}
+    for seed in range(10):
+        final["default"].append(PIBB(random_state=seed).optimize(
+            quadratic(opt), np.zeros(8), 1.0, n_updates=200).final_cost)
+        final["printed"].append(PIBB(covar_update="printed", random_state=seed).optimize(
+            quadratic(opt), np.zeros(8), 1.0, n_updates=200).final_cost)
+    assert max(final["default"]) < 1e-2                  # every seed within 0.1 of the optimum
+    assert np.median(final["printed"]) > 0.1
 
 
 def test_samples_follow_the_search_distribution():
@@ -103,7 +122,7 @@ def test_samples_follow_the_search_distribution():
 
 def test_singular_covariance_samples_stay_in_its_span():
     # eq 24 with K < P gives a covariance of rank <= K; sampling must still work
-    hist = PIBB(n_samples=3, random_state=1).optimize(quadratic(np.ones(6)), np.zeros(6), 1.0, 3)
+    hist = PIBB(n_samples=3, covar_update="printed", random_state=1).optimize(quadratic(np.ones(6)), np.zeros(6), 1.0, 3)
     assert np.linalg.matrix_rank(hist.covariances[1], tol=1e-10) <= 3
     C, m = hist.covariances[1], hist.means[1]
     lam, V = np.linalg.eigh(C)
@@ -127,7 +146,7 @@ def test_equation_24_as_written_collapses_the_exploration():
     """The finding: eq 24 shrinks the exploration geometrically and the search stalls."""
     opt = np.ones(10)
     for seed in range(5):
-        pibb = PIBB(covar_update="pibb", random_state=seed).optimize(
+        pibb = PIBB(covar_update="printed", random_state=seed).optimize(
             quadratic(opt), np.zeros(10), 1.0, n_updates=100)
         decay = PIBB(covar_update="decay", decay=0.9, random_state=seed).optimize(
             quadratic(opt), np.zeros(10), 1.0, n_updates=100)
@@ -161,6 +180,7 @@ def _run(**kw):
     ({"n_samples": 15}, {"n_samples": 10}),
     ({"eliteness": 10.0}, {"eliteness": 3.0}),
     ({"covar_update": "pibb"}, {"covar_update": "fixed"}),
+    ({"covar_update": "pibb"}, {"covar_update": "printed"}),
     ({"covar_update": "pibb"}, {"covar_update": "decay"}),
     ({"covar_update": "fixed"}, {"covar_update": "decay"}),
     ({"covar_update": "decay", "decay": 0.9}, {"covar_update": "decay", "decay": 0.5}),
@@ -211,9 +231,12 @@ def test_inputs_are_not_modified():
     ({"covar_update": "decay", "decay": 0.0}, "decay"),
     ({"covar_update": "decay", "learning_rate": 0.5}, "learning_rate is only used"),
     ({"covar_update": "fixed", "learning_rate": 0.5}, "learning_rate is only used"),
+    ({"covar_update": "printed", "learning_rate": 0.5}, "learning_rate is only used"),
+    ({"covar_update": "printed", "decay": 0.9}, "decay is only used"),
     ({"covar_update": "pibb", "learning_rate": 0.0}, "learning_rate"),
     ({"covar_update": "pibb", "learning_rate": 1.5}, "learning_rate"),
     ({"n_samples": 1}, "n_samples"),
+    ({"n_samples": 10**12}, "n_samples must be <= 1000000"),
     ({"eliteness": 0.0}, "eliteness"),
     ({"eliteness": -1.0}, "eliteness"),
 ])
@@ -232,6 +255,7 @@ def test_invalid_settings(kw, match):
     ((quadratic([1.0, 1.0]), np.zeros(2), [[1.0, 0.5], [0.0, 1.0]], 1), ValueError, "symmetric"),
     ((quadratic([1.0, 1.0]), np.zeros(2), [[1.0, 2.0], [2.0, 1.0]], 1), ValueError, "definite"),
     ((quadratic([1.0, 1.0]), np.zeros(2), 1.0, 0), ValueError, "n_updates"),
+    ((quadratic([1.0, 1.0]), np.zeros(200_000), 1.0, 3), ValueError, "MAX_HISTORY_VALUES"),
     ((lambda th: np.zeros(len(th) + 1), np.zeros(2), 1.0, 1), ValueError, "one value per row"),
     ((lambda th: np.full(len(th), np.nan), np.zeros(2), 1.0, 1), ValueError, "NaN"),
     (("cost", np.zeros(2), 1.0, 1), TypeError, "callable"),

@@ -24,6 +24,7 @@ from sklearn.utils.estimator_checks import check_estimator  # noqa: E402
 
 from lfdtext import GMM, GMR, GPR, QGMM, QGMR, MultiTaskGP  # noqa: E402
 from lfdtext.base import NotFittedError, r2_score  # noqa: E402
+from lfdtext.approximators import IRFRLS, LWPR, LWR, RBFN, GMRApproximator  # noqa: E402
 from lfdtext.gp import LGPR  # noqa: E402
 
 # Checks that fail on purpose, with the reason (shared by every estimator).
@@ -37,6 +38,19 @@ GMR_SKIPS = {
     **COMMON,
     "check_fit1d": "a 1-D X is one input column (time, as the book's chapters use it), "
                    "not an error",
+}
+FA_SKIPS = {
+    **COMMON,
+    "check_fit1d": "a 1-D X is one input column (the phase of a DMP), not an error",
+}
+LWPR_SKIPS = {
+    **FA_SKIPS,
+    "check_regressor_multioutput":
+        "LWPR learns one output, as the algorithm does (its projections are chosen for "
+        "that output); several outputs go through lfdtext.approximators.PerOutput, one "
+        "LWPR per column. Declaring it single-output instead makes scikit-learn expect "
+        "its own DataConversionWarning for a column y, which lfdtext cannot raise "
+        "without importing scikit-learn",
 }
 GP_SKIPS = {
     **COMMON,
@@ -71,6 +85,18 @@ def _run_checks(estimator, expected_failed):
     (QGMM(2, random_state=0), COMMON),
 ], ids=["GMR", "QGMR", "GPR", "MultiTaskGP", "LGPR", "GMM", "QGMM"])
 def test_check_estimator(estimator, expected_failed):
+    _run_checks(estimator, expected_failed)
+
+
+@pytest.mark.filterwarnings("ignore")
+@pytest.mark.parametrize("estimator, expected_failed", [
+    (LWR(), FA_SKIPS), (RBFN(), FA_SKIPS), (IRFRLS(random_state=0), FA_SKIPS),
+    (GMRApproximator(random_state=0), FA_SKIPS), (LWPR(random_state=0), LWPR_SKIPS),
+], ids=["LWR", "RBFN", "IRFRLS", "GMRApproximator", "LWPR"])
+def test_check_estimator_approximators_with_their_defaults(estimator, expected_failed):
+    # the defaults, not settings chosen for the checks: minimum-norm local fits
+    # where a basis has too little data (LWR), a basis grid that stays small for
+    # 10 inputs (LWR, RBFN), a kernel width scaled to the data (IRFRLS)
     _run_checks(estimator, expected_failed)
 
 

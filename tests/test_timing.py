@@ -14,7 +14,7 @@ import pytest
 from lfdtext.datasets import iiwa_model_dir, iiwa_urdf_path
 from lfdtext.robot import Arm, iiwa
 from lfdtext.robot.timing import (JointLimits, identify_variant, iiwa_limits, plot_joint_speeds,
-                                  save_trajectory, time_scale)
+                                  save_trajectory, time_digits, time_scale)
 
 #: Speed with rated payload (deg/s), LBR iiwa 14 R820 data sheet, axes A1..A7.
 SHEET_SPEED_DEG = [85, 85, 100, 75, 130, 135, 135]
@@ -226,3 +226,90 @@ def test_timing_loads_no_matplotlib():
             "print('matplotlib' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+# ------------------------------------------------------------------ long paths
+def _moves(rng, n, dt, T=(0.15, 0.6)):
+    """``n`` rest-to-rest moves to random poses within 0.5 rad of zero, one after the other."""
+    parts, q_end = [], np.zeros(7)
+    for _ in range(n):
+        target = rng.uniform(-0.5, 0.5, 7)
+        seg = q_end + _rest_move_rest(target - q_end, rng.uniform(*T), dt, rest=0.1)
+        parts.append(seg)
+        q_end = seg[-1]
+    return np.vstack(parts)
+
+
+def _within(traj, limits, margin):
+    """Finite differences of the sampled positions within the margin of the limits."""
+    h = 1.0 / traj.rate
+    vm, am = margin * limits.velocity, margin * limits.acceleration
+    assert np.all(np.abs(np.diff(traj.q, axis=0)) / h <= vm * 1.001)
+    assert np.all(np.abs(np.diff(traj.q, 2, axis=0)) / h**2 <= am * 1.01)
+    rv, ra = traj.peak_ratios()
+    assert max(rv.max(), ra.max()) <= margin * (1 + 1e-6)
+
+
+def test_a_piece_is_sampled_alike_whatever_comes_before_it(limits):
+    """Slowing one move moves no sample of the next: its samples match those of it timed alone."""
+    dt, rate = 0.01, 100.0
+    rng = np.random.default_rng(7)
+    first, second = _moves(rng, 1, dt), _moves(rng, 1, dt)
+    alone = time_scale(second, dt, limits, rate=rate)
+    both = time_scale(np.vstack([first, first[-1] + second]), dt, limits, rate=rate)
+    moving_alone = np.flatnonzero(np.any(alone.qd != 0, axis=1))
+    moving_both = np.flatnonzero(np.any(both.qd != 0, axis=1))
+    tail = moving_both[-len(moving_alone):]
+    assert np.all(np.diff(tail) == 1)
+    np.testing.assert_allclose(both.q[tail], first[-1] + alone.q[moving_alone], atol=1e-12)
+    np.testing.assert_allclose(both.qdd[tail], alone.qdd[moving_alone], atol=1e-9)
+
+
+def test_many_pieces_settle_with_a_cost_linear_in_their_number(limits, monkeypatch):
+    """Two hundred fast moves: every sample keeps the limits, each piece checked a few times."""
+    import lfdtext.robot.timing as timing
+    dt = 0.01
+    q = _moves(np.random.default_rng(0), 200, dt)
+    checks = []
+    real = timing._piece_ratio
+    monkeypatch.setattr(timing, "_piece_ratio", lambda *a: checks.append(1) or real(*a))
+    traj = time_scale(q, dt, limits, margin=0.9, rate=100.0)
+    assert traj.slowdown > 1.2
+    _within(traj, limits, 0.9)
+    assert np.all(np.diff(traj.t) > 0) and np.all(np.diff(traj.source_time) >= 0)
+    assert 0 < len(checks) <= 200 * timing._SETTLE_TRIES   # a few checks a piece, never a round
+
+
+def test_a_profile_that_does_not_settle_falls_back_to_the_uniform_timing(limits, monkeypatch):
+    import lfdtext.robot.timing as timing
+    dt = 0.01
+    q = _moves(np.random.default_rng(1), 5, dt)
+    monkeypatch.setattr(timing, "_SETTLE_TRIES", 0)   # no profile is ever accepted
+    fallback = time_scale(q, dt, limits, rate=100.0)
+    monkeypatch.undo()
+    uniform = time_scale(q, dt, limits, rate=100.0, method="uniform")
+    profile = time_scale(q, dt, limits, rate=100.0)
+    _within(fallback, limits, 0.9)
+    assert fallback.duration == pytest.approx(uniform.duration)
+    assert profile.duration <= uniform.duration   # the profile is kept only where it is faster
+    np.testing.assert_allclose(fallback.q, uniform.q)
+
+
+def test_the_sample_count_is_checked_before_anything_is_allocated(limits):
+    q = _rest_move_rest(np.full(7, 0.1), 1.0, 0.01)
+    with pytest.raises(ValueError, match="rate: 1e.09 Hz"):
+        time_scale(q, 0.01, limits, rate=1e9)   # 1.4e9 samples, 11 GB for the time alone
+    with pytest.raises(ValueError, match="max_samples"):
+        time_scale(q, 0.01, limits, rate=100.0, max_samples=10)
+
+
+@pytest.mark.parametrize("rate", [3.0, 100.0, 1000.0, 20000.0])
+def test_the_time_column_never_prints_two_samples_alike(limits, tmp_path, rate):
+    q = _rest_move_rest(np.full(7, 0.02), 0.05, 0.01, rest=0.02)
+    path, _ = save_trajectory(tmp_path / "t.csv", time_scale(q, 0.01, limits, rate=rate))
+    with open(path, newline="") as fh:
+        times = [row[0] for row in list(csv.reader(fh))[1:]]
+    t = np.array(times, dtype=float)
+    assert len(set(times)) == len(times) and np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(t, np.arange(len(t)) / rate, atol=0.51 * 10.0 ** -time_digits(rate))
+    assert [f.name for f in tmp_path.iterdir() if f.name.startswith(".")] == []

@@ -127,7 +127,7 @@ def test_one_identity_frame_equals_gmm(seed, k):
     A = np.broadcast_to(np.eye(3), (4, 1, 3, 3))
     b = np.zeros((4, 1, 3))
     # Same k-means++ seed path: the local views are the data themselves.
-    tp = TPGMM(k, random_state=seed, tol=1e-10, max_iter=1000).fit(demos, A, b)
+    tp = TPGMM(k, init="kmeans++", random_state=seed, tol=1e-10, max_iter=1000).fit(demos, A, b)
     gm = GMM(k, random_state=seed, tol=1e-10, max_iter=1000).fit(X)
     assert tp.lower_bound_ == pytest.approx(gm.lower_bound_, abs=1e-8)
     assert tp.score(demos, A, b) == pytest.approx(gm.score(X), abs=1e-8)
@@ -287,6 +287,64 @@ def test_time_varying_frames_equal_fixed_frames():
     np.testing.assert_allclose(m1.means_, m2.means_, rtol=1e-12, atol=1e-12)
     m3 = TPGMM(4, init="time").fit(list(X), list(A), list(b))
     np.testing.assert_allclose(m1.covariances_, m3.covariances_, rtol=1e-12, atol=1e-14)
+
+
+def test_time_restarts_start_from_different_phase_bins(monkeypatch):
+    X, A, b = reaching(seed=8)
+    starts = []
+    original = TPGMM._initial_responsibilities
+
+    def record(self, *args, **kwargs):
+        resp = original(self, *args, **kwargs)
+        starts.append(resp.argmax(axis=1))
+        return resp
+
+    monkeypatch.setattr(TPGMM, "_initial_responsibilities", record)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        TPGMM(4, n_init=5, random_state=0, max_iter=2).fit(X, A, b)
+    assert len(starts) == 5
+    # the first run: equal bins, step i of T in bin floor(4 i / T) for every demonstration
+    np.testing.assert_array_equal(starts[0], np.tile(np.arange(T) * 4 // T, len(X)))
+    for r, labels in enumerate(starts):
+        per_demo = labels.reshape(len(X), T)
+        assert np.all(per_demo == per_demo[0]), r                      # same phase bins
+        assert np.all(np.diff(per_demo[0]) >= 0), r                    # ordered in time
+        assert np.all(np.bincount(per_demo[0], minlength=4) >= 0.2 * T / 4), r
+    distinct = {tuple(labels) for labels in starts}
+    assert len(distinct) == 5                                           # restarts differ
+
+
+def canonical_moving_frame_case(n_demos=5, noise=0.005, seed=0):
+    """The canonical TP-GMR case: a curve of size about 0.5 carried by one frame
+    that moves and turns between demonstrations, and a second frame, irrelevant
+    to the movement, whose origins vary far more (standard deviation 2)."""
+    rng = np.random.default_rng(seed)
+    curve = np.stack([0.5 * TIME, 0.25 * np.sin(np.pi * TIME)], axis=1)
+    X, A, b = [], [], []
+    for _ in range(n_demos):
+        R, p = rot(rng.uniform(-1.5, 1.5)), rng.normal(scale=0.5, size=2)
+        X.append(np.column_stack([TIME, curve @ R.T + p + noise * rng.normal(size=(T, 2))]))
+        Af, bf = time_frames(np.array([R, rot(rng.uniform(-np.pi, np.pi))]),
+                             np.array([p, rng.normal(scale=2.0, size=2)]))
+        A.append(Af)
+        b.append(bf)
+    return np.array(X), np.array(A), np.array(b)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("order", ["product-then-gmr", "gmr-then-product"])
+def test_defaults_reproduce_the_canonical_moving_frame_case(seed, order):
+    X, A, b = canonical_moving_frame_case(seed=seed)
+    Xn, An, bn = canonical_moving_frame_case(seed=100 + seed)
+    model = TPGMR(6, [0], order=order, random_state=seed).fit(X, A, b)
+    for data, frames_A, frames_b in ((X, A, b), (Xn, An, bn)):
+        err = [model.predict(TIME, frames_A[m], frames_b[m]) - data[m][:, 1:]
+               for m in range(len(data))]
+        # independent expectation: the demonstrations are the curve plus noise
+        # of standard deviation 0.005, so a model that learnt the curve in the
+        # moving frame reproduces them to about that noise level
+        assert np.sqrt(np.mean(np.square(err))) < 0.01
 
 
 def test_determinism():

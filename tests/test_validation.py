@@ -177,3 +177,26 @@ def test_check_per_joint_scalar_or_one_per_joint():
         check_per_joint([1.0, 0.1], "s", 2, minimum=0.5)
     with pytest.raises(ValueError, match="kp"):
         check_per_joint(np.nan, "kp", 3)
+
+
+def test_check_magnitude_names_the_argument_and_the_limit():
+    from lfdtext.validation import MAX_MAGNITUDE, check_magnitude
+
+    check_magnitude(np.full(3, MAX_MAGNITUDE), "X")             # the limit itself passes
+    check_magnitude(np.empty((0, 2)), "X")
+    with pytest.raises(ValueError, match=r"y is too large in magnitude: values up to 2e\+151 "
+                                         r"exceed 1e\+150.*rescale y or use normalize=True"):
+        check_magnitude(np.array([1.0, -2e151]), "y", hint=" or use normalize=True")
+    with pytest.raises(ValueError, match="A is too large.*exceed 1e\\+100"):
+        check_magnitude(np.array([[1e101]]), "A", 1e100)
+
+
+def test_check_finite_result_refuses_nan_and_infinity():
+    from lfdtext.validation import check_finite_result
+
+    check_finite_result((np.ones(2), np.zeros((2, 2))), "X", np.ones(2))
+    with pytest.raises(ValueError, match=r"X: values up to 3e\+200 make the prediction overflow"):
+        check_finite_result(np.array([1.0, np.nan]), "X", np.array([1.0, -3e200]))
+    with pytest.raises(ValueError, match="x_in: .*the covariance"):
+        check_finite_result((np.ones(1), np.array([np.inf])), "x_in", np.ones(1),
+                            what="the covariance")

@@ -79,6 +79,10 @@ def test_cost_shape_errors():
         ViapointTask("mean")
     with pytest.raises(ValueError, match="viapoint"):
         ViapointTask(viapoint=[0.3, 0.7, 0.0])
+    with pytest.raises(ValueError, match=r"duration / dt.*MAX_TASK_STEPS = 5000"):
+        ViapointTask(dt=1e-5)                   # refused before the dense (T, T) responses
+    with pytest.raises(ValueError, match="MAX_TASK_STEPS"):
+        ViapointTask(duration=1e300, dt=0.01)
 
 
 # ------------------------------------------------------------------ the plant

@@ -29,7 +29,7 @@ jobs:
       PYTHON: python3.11
     steps:
       - uses: actions/checkout@v4
-      - name: make test (unit tests, notebooks under nbval, strict book build, browser check)
+      - name: make test (unit tests, strict book build, wheel check, per-chapter and browser checks)
         run: make test
       - name: Keep the built book for the Pages deployment
         if: github.event_name == 'push' && github.ref == 'refs/heads/main'

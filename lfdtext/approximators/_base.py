@@ -36,15 +36,15 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 from typing import Any, Iterable
 
 import numpy as np
 
-from lfdtext.base import (BaseEstimator, RegressorMixin, check_has_features, check_is_fitted,
-                          check_n_features, check_target_given)
-from lfdtext.persistence import json_safe_params, load_model, save_model
-from lfdtext.validation import check_array, check_consistent_rows, check_float, check_int
+from lfdtext.base import (BaseEstimator, RegressorMixin, SaveLoadMixin, check_has_features,
+                          check_is_fitted, check_n_features, check_target_given)
+from lfdtext.persistence import SavedState, check_values, check_weights, json_safe_params
+from lfdtext.validation import (check_array, check_consistent_rows, check_finite_result,
+                                check_float, check_int, check_magnitude)
 
 __all__ = ["SELECTORS", "MixtureOfLinearModels", "normalize_selector"]
 
@@ -55,6 +55,8 @@ _ALIASES = {"centers": "positions", "centres": "positions", "phases": "positions
             "widths": "shapes", "frequencies": "shapes"}
 _LOG_2PI = math.log(2.0 * math.pi)
 _MAX_GRID = 20000   # largest grid of fixed basis functions (LWR, RBFN)
+_AUTO_PER_DIM = 10  # n_basis="auto": basis functions per input dimension ...
+_AUTO_GRID = 1024   # ... while the grid stays within this many functions
 
 
 def normalize_selector(selector: Any, allowed: Iterable[str] = SELECTORS) -> tuple[str, ...]:
@@ -104,6 +106,41 @@ def normalize_selector(selector: Any, allowed: Iterable[str] = SELECTORS) -> tup
     return tuple(s for s in SELECTORS if s in seen)
 
 
+def _far_limit(logits: np.ndarray, lost: np.ndarray, X: np.ndarray,
+               p: dict[str, np.ndarray]) -> np.ndarray:
+    """Log-activations of the points whose activations all underflow, at their limit.
+
+    Far outside the data the gaps between the quadratic forms
+    ``||L_e^{-1}(x - c_e)||^2`` grow without bound, so the normalised
+    activations tend to one-hot at the basis function of the smallest form
+    (among those of nonzero prior). The forms are compared on the problem
+    scaled by a power of two per point, which is exact and cannot overflow.
+
+    Parameters
+    ----------
+    logits : ndarray of shape (S, E, N)
+    lost : ndarray of bool, shape (S, 1, N)
+        Where every log-activation of a point is ``-inf`` (or NaN).
+    X, p : as for :func:`evaluate_mixture` (Gaussian bases).
+    """
+    cols = np.flatnonzero(np.any(lost, axis=(0, 1)))
+    pos, L = p["positions"], p["shapes"]
+    top = np.maximum(np.abs(X[cols]).max(axis=1), np.abs(pos).max(initial=1.0))
+    e = np.where(top > 1.0, np.frexp(top)[1], 0)                        # (n,)
+    diff = (np.ldexp(X[cols], -e[:, None])[None, None]
+            - np.ldexp(pos[:, :, None, :], -e[None, None, :, None]))    # (S', E, n, d)
+    z = np.linalg.solve(L[:, :, None], diff[..., None])[..., 0]
+    q = np.sum(z * z, axis=-1)                                          # (S', E, n)
+    q[~np.isfinite(q)] = np.inf
+    q = np.where((p["priors"] == 0.0)[:, :, None], np.inf, q)
+    hot = np.full(q.shape, -np.inf)
+    idx = np.argmin(q, axis=1)                                           # (S', n)
+    np.put_along_axis(hot, idx[:, None, :], 0.0, axis=1)
+    out = np.array(logits, copy=True)
+    out[:, :, cols] = np.where(lost[:, :, cols], hot, logits[:, :, cols])
+    return out
+
+
 def evaluate_mixture(X: np.ndarray, p: dict[str, np.ndarray], basis: str, normalized: bool,
                      density: bool, constant: bool = False) -> np.ndarray:
     """Predictions of S models at once.
@@ -138,13 +175,15 @@ def evaluate_mixture(X: np.ndarray, p: dict[str, np.ndarray], basis: str, normal
         diff = X[None, None, :, 0] - p["positions"][:, :, 0, None]       # (S, E, N)
         L = p["shapes"][:, :, 0, 0]
         logits = diff * (1.0 / L)[:, :, None]
-        logits *= logits
+        with np.errstate(over="ignore"):   # far points: +inf, handled by _far_limit
+            logits *= logits
         logdet = np.log(np.abs(L)) if density else None
     else:
         diff = X[None, None, :, :] - p["positions"][:, :, None, :]      # (S, E, N, d)
         Linv = np.linalg.inv(p["shapes"])
         z = np.einsum("seij,senj->seni", Linv, diff)
-        logits = np.sum(z * z, axis=-1)
+        with np.errstate(over="ignore"):   # far points: +inf, handled by _far_limit
+            logits = np.sum(z * z, axis=-1)
         logdet = (np.sum(np.log(np.abs(np.diagonal(p["shapes"], axis1=2, axis2=3))), axis=-1)
                   if density else None)
     logits *= -0.5                                                          # (S, E, N)
@@ -155,7 +194,12 @@ def evaluate_mixture(X: np.ndarray, p: dict[str, np.ndarray], basis: str, normal
         with np.errstate(divide="ignore"):                              # a zero prior: -inf
             logits = logits + np.log(np.abs(priors))[:, :, None]        # may grow to S
     if normalized:
-        logits -= logits.max(axis=1, keepdims=True)
+        top = logits.max(axis=1, keepdims=True)                        # (S, 1, N)
+        lost = ~np.isfinite(top)
+        if np.any(lost):   # every activation underflows: points far outside the data
+            logits = _far_limit(logits, lost, X, p)
+            top = np.where(lost, 0.0, top)
+        logits -= top
     act = np.exp(logits, out=logits)
     if normalized:
         act /= act.sum(axis=1, keepdims=True)
@@ -172,7 +216,7 @@ def evaluate_mixture(X: np.ndarray, p: dict[str, np.ndarray], basis: str, normal
     return out + np.einsum("sen,seod,send->sno", act, p["slopes"], diff)
 
 
-class MixtureOfLinearModels(RegressorMixin, BaseEstimator):
+class MixtureOfLinearModels(SaveLoadMixin, RegressorMixin, BaseEstimator):
     """Base class of the approximators: the unified representation of [1]_, Table 1.
 
     Subclasses implement ``fit`` (setting the representation with
@@ -224,6 +268,8 @@ class MixtureOfLinearModels(RegressorMixin, BaseEstimator):
         check_has_features(Xa, "X")
         check_has_features(ya, "y")
         check_consistent_rows(X=Xa, y=ya)
+        check_magnitude(Xa, "X")
+        check_magnitude(ya, "y")
         return Xa, ya, bool(output_1d)
 
     def _check_X(self, X: Any) -> np.ndarray:
@@ -440,6 +486,7 @@ class MixtureOfLinearModels(RegressorMixin, BaseEstimator):
         Xa = self._check_X(X)
         blocks = {k: v[None] for k, v in self._arrays().items()}
         out = self._evaluate(Xa, blocks)[0]
+        check_finite_result(out, "X", Xa)
         return out[:, 0] if self.output_1d_ else out
 
     def predict_batch(self, X: Any, thetas: Any, selector: Any) -> np.ndarray:
@@ -462,55 +509,96 @@ class MixtureOfLinearModels(RegressorMixin, BaseEstimator):
         Xa = self._check_X(X)
         th, names, single = self._check_thetas(thetas, selector, "thetas")
         out = self._evaluate(Xa, self._unflatten(th, names))
+        check_finite_result(out, "X (or thetas)", Xa)
         return out[0] if single else out
 
     # ------------------------------------------------------------ persistence
+    _fitted_attribute = "n_basis_"
+    #: parameter that must equal the number of basis functions ``E`` of a saved
+    #: model (``None``: ``n_basis`` per input column, if the class has it)
+    _size_param: str | None = None
+
     def _extra_arrays(self) -> dict[str, np.ndarray]:
         """Arrays of a subclass's own state to save beside the representation."""
         return {}
 
     def _load_extra(self, arrays: dict[str, np.ndarray]) -> None:
-        """Restore what :meth:`_extra_arrays` saved."""
+        """Restore what :meth:`_extra_arrays` saved (checked finite and bounded)."""
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to an ``.npz`` file (no pickle), see :mod:`lfdtext.persistence`."""
-        check_is_fitted(self, "n_basis_")
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         arrays = {f"param_{k}": np.asarray(v) for k, v in self._arrays().items()}
         arrays.update({f"state_{k}": v for k, v in self._extra_arrays().items()})
         meta = {"params": json_safe_params(self.get_params()),
                 "n_features": self.n_features_in_, "n_outputs": self.n_outputs_,
                 "output_1d": self.output_1d_}
-        save_model(path, type(self).__name__, arrays, meta)
+        return arrays, meta
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "MixtureOfLinearModels":
-        """Read a model written by :meth:`save` (of the same class)."""
-        arrays, meta = load_model(path, cls.__name__)
-        where = f"path: {str(path)!r}"
-        try:
-            model = cls(**meta["params"])
-            need = [f"param_{k}" for k in SELECTORS]
-            missing = [k for k in need if k not in arrays]
-            if missing:
-                raise KeyError(", ".join(missing))
-            n_f, n_o = int(meta["n_features"]), int(meta["n_outputs"])
-            blocks = {k: arrays[f"param_{k}"] for k in SELECTORS}
-            E = blocks["offsets"].shape[0]
-            expect = {"offsets": (E, n_o), "slopes": (E, n_o, n_f), "priors": (E,),
-                      "positions": (E,) if cls._basis == "cosine" else (E, n_f),
-                      "shapes": (E, n_f) if cls._basis == "cosine" else (E, n_f, n_f)}
-            for k, shape in expect.items():
-                if blocks[k].shape != shape:
-                    raise ValueError(f"array {k!r} has shape {blocks[k].shape}, expected {shape}")
-                if not np.all(np.isfinite(blocks[k])):
-                    raise ValueError(f"array {k!r} holds NaN or infinity")
-            model._set_representation(**blocks, n_features=n_f, n_outputs=n_o,
-                                      output_1d=bool(meta["output_1d"]))
-            model._load_extra({k[6:]: v for k, v in arrays.items() if k.startswith("state_")})
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{where}: damaged {cls.__name__} file ({type(exc).__name__}: "
-                             f"{exc})") from None
+    def _expected_basis(cls, params: dict[str, Any], d: int) -> Any:
+        """The number of basis functions the parameters imply (``None`` if free)."""
+        if cls._size_param is not None:
+            return params.get(cls._size_param)
+        n = params.get("n_basis")
+        if isinstance(n, int) and not isinstance(n, bool):
+            return n ** d
+        if isinstance(n, list) and len(n) == d and all(isinstance(v, int) for v in n):
+            return int(np.prod(n))
+        return None
+
+    @classmethod
+    def _from_state(cls, state: SavedState) -> "MixtureOfLinearModels":
+        """Rebuild from the saved blocks, checked as ``fit`` makes them: finite,
+        shapes (E, d_out), (E, d_out, d_in), ...; priors >= 0 (summing to 1 for
+        GMR); Gaussian widths lower-triangular with a positive diagonal; E as
+        the parameters imply."""
+        meta = state.params
+        model = state.build(cls, meta.get("params"))
+        dims = [meta.get(k) for k in ("n_features", "n_outputs")]
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in dims):
+            raise ValueError(f"n_features and n_outputs must be positive integers, got {dims}")
+        n_f, n_o = dims
+        out1 = meta.get("output_1d")
+        if not isinstance(out1, bool) or (out1 and n_o != 1):
+            raise ValueError(f"output_1d must be a boolean, true only for one output, got {out1!r}")
+        off = state.array("param_offsets", (None, n_o))
+        E = off.shape[0]
+        expected = cls._expected_basis(meta["params"], n_f)
+        if expected is not None and expected != E:
+            raise ValueError(f"the parameters imply {expected} basis functions, but "
+                             f"{E} are saved")
+        cos = cls._basis == "cosine"
+        blocks = {"offsets": off,
+                  "slopes": state.array("param_slopes", (E, n_o, n_f)),
+                  "positions": state.array("param_positions", (E,) if cos else (E, n_f)),
+                  "shapes": state.array("param_shapes", (E, n_f) if cos else (E, n_f, n_f)),
+                  "priors": state.array("param_priors", (E,))}
+        _check_saved_blocks(blocks, cos, cls._density)
+        model._set_representation(**blocks, n_features=n_f, n_outputs=n_o, output_1d=out1)
+        extra = {n[6:]: state.raw(n) for n in state.names() if n.startswith("state_")}
+        for name, a in extra.items():
+            if a.dtype.kind == "f":
+                check_values(a, "state_" + name)
+        model._load_extra(extra)
         return model
+
+
+def _check_saved_blocks(blocks: dict[str, np.ndarray], cosine: bool, density: bool) -> None:
+    """Refuse saved priors and widths that no fit produces (see ``_from_state``)."""
+    pri = blocks["priors"]
+    if np.any(pri < 0.0) or not np.any(pri > 0.0):
+        raise ValueError("param_priors must be non-negative and not all zero, got minimum "
+                         f"{pri.min():g}")
+    if density:
+        check_weights(pri, "param_priors")
+    if cosine:
+        return
+    W = blocks["shapes"]
+    diag = np.diagonal(W, axis1=1, axis2=2)
+    if np.any(diag <= 0.0):
+        raise ValueError("param_shapes (widths) must have a positive diagonal, got minimum "
+                         f"{diag.min():g}")
+    if np.any(np.triu(W, 1) != 0.0):
+        raise ValueError("param_shapes (widths) must be lower-triangular factors")
 
 
 def grid_centers_widths(Xa: np.ndarray, n_basis: Any, intersection: float
@@ -525,12 +613,13 @@ def grid_centers_widths(Xa: np.ndarray, n_basis: Any, intersection: float
     whole range as its spacing.
     """
     d = Xa.shape[1]
-    counts = np.broadcast_to(np.asarray(n_basis), (d,))
+    counts = np.broadcast_to(np.asarray(auto_n_basis(d) if _is_auto(n_basis) else n_basis), (d,))
     total = float(np.prod(counts.astype(float)))
     if total > _MAX_GRID:
         raise ValueError(f"n_basis={n_basis!r} over {d} input column(s) makes a grid of "
                          f"{total:.3g} basis functions (more than {_MAX_GRID}); give fewer "
-                         "basis functions per column")
+                         "basis functions per column (or reduce the inputs: a grid grows "
+                         "as n_basis ** n_features)")
     if Xa.shape[0] < 2:
         raise ValueError(f"X has n_samples = {Xa.shape[0]}: basis functions are spread over "
                          "the range of at least 2 samples")
@@ -557,8 +646,28 @@ def grid_centers_widths(Xa: np.ndarray, n_basis: Any, intersection: float
     return C, W
 
 
+def _is_auto(value: Any) -> bool:
+    return isinstance(value, str) and value == "auto"
+
+
+def auto_n_basis(d: int) -> int:
+    """Basis functions per input dimension for ``n_basis="auto"`` with ``d`` inputs.
+
+    10 per dimension while the grid holds at most 1024 functions (``d <= 3``),
+    then the largest count ``c >= 2`` with ``c**d <= 1024`` (5 for 4 inputs,
+    4 for 5, 3 for 6, 2 for 7 to 10), and 2 beyond; a grid of more than
+    20000 functions (``d >= 15``) is refused by :func:`grid_centers_widths`.
+    """
+    c = _AUTO_PER_DIM
+    while c > 2 and c ** d > _AUTO_GRID:
+        c -= 1
+    return c
+
+
 def check_n_basis(value: Any, name: str = "n_basis") -> Any:
-    """An int >= 1 or a sequence of them (one per input dimension)."""
+    """``"auto"``, an int >= 1 or a sequence of them (one per input dimension)."""
+    if _is_auto(value):
+        return value
     if isinstance(value, (list, tuple, np.ndarray)):
         vals = list(np.asarray(value).ravel())
         if not vals:

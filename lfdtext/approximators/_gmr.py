@@ -57,6 +57,8 @@ class GMRApproximator(MixtureOfLinearModels):
     _blocks = ("offsets", "slopes", "positions", "shapes", "priors")
     _state_attributes = ("gmr_",)
 
+    _size_param = "n_components"
+
     def __init__(self, n_components: int = 5, *, n_init: int = 1, max_iter: int = 100,
                  tol: float = 1e-6, reg_covar: float = 1e-6, init: str = "kmeans++",
                  random_state: Any = None) -> None:

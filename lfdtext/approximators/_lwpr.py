@@ -64,6 +64,28 @@ _STATE = ("c", "M", "D", "alpha", "mean_x", "beta0", "n_reg", "U", "P", "beta", 
 _INIT_S2 = 1e-10
 
 
+def _widths(D: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factors of the receptive fields' covariances ``D_k^{-1}``.
+
+    Raises
+    ------
+    ValueError
+        If a learnt distance metric is no longer finite and positive definite:
+        its gradient steps scale with the squared prediction errors, so targets
+        far from order one make them diverge.
+    """
+    try:
+        if np.all(np.isfinite(D)):
+            widths = np.linalg.cholesky(np.linalg.inv(D))
+            if np.all(np.isfinite(widths)):
+                return widths
+    except np.linalg.LinAlgError:
+        pass
+    raise ValueError("y: the distance metrics learnt by LWPR diverged (they are no longer "
+                     "finite and positive definite); its gradient steps scale with the squared "
+                     "errors, so rescale y to values of order one")
+
+
 class LWPR(MixtureOfLinearModels):
     """Locally weighted projection regression ([2]_; one output).
 
@@ -422,8 +444,7 @@ class LWPR(MixtureOfLinearModels):
         keep[np.arange(K), st["n_reg"] - 1] &= use_last
         slope = np.einsum("kr,krd->kd", st["beta"] * keep, T)          # (K, d)
         offset = st["beta0"] + np.einsum("kd,kd->k", slope, st["c"] - st["mean_x"])
-        cov = np.linalg.inv(st["D"])
-        widths = np.linalg.cholesky(cov)
+        widths = _widths(st["D"])
         if self.diag_only:
             widths = widths * np.eye(d)
         self.distance_metrics_ = st["D"].copy()

@@ -7,12 +7,13 @@ from typing import Any
 import numpy as np
 
 from lfdtext.approximators._base import MixtureOfLinearModels, split_parameter_vectors
-from lfdtext.base import BaseEstimator, RegressorMixin, check_is_fitted
+from lfdtext.base import BaseEstimator, RegressorMixin, SaveLoadMixin, check_is_fitted
+from lfdtext.persistence import SavedState, json_safe_params
 
 __all__ = ["PerOutput"]
 
 
-class PerOutput(RegressorMixin, BaseEstimator):
+class PerOutput(SaveLoadMixin, RegressorMixin, BaseEstimator):
     """Fits a separate copy of ``estimator`` to each output column.
 
     This is how a DMP learns its forcing terms (one function approximator
@@ -102,3 +103,55 @@ class PerOutput(RegressorMixin, BaseEstimator):
         out = np.concatenate([m.predict_batch(X, p, selector)
                               for m, p in zip(self.estimators_, parts)], axis=2)
         return out[0] if single else out
+
+    # ------------------------------------------------------------ persistence
+    _fitted_attribute = "estimators_"
+
+    @staticmethod
+    def _kinds() -> dict[str, type]:
+        """The approximator classes a saved PerOutput may hold, by name."""
+        from lfdtext.approximators._gmr import GMRApproximator
+        from lfdtext.approximators._lwpr import LWPR
+        from lfdtext.approximators._lwr import LWR
+        from lfdtext.approximators._rbfn import RBFN
+        from lfdtext.approximators._rff import IRFRLS
+        return {c.__name__: c for c in (GMRApproximator, IRFRLS, LWPR, LWR, RBFN)}
+
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        arrays: dict[str, np.ndarray] = {}
+        metas = []
+        for k, m in enumerate(self.estimators_):
+            a, meta = m._state()
+            arrays.update({f"out{k}.{name}": v for name, v in a.items()})
+            metas.append(meta)
+        params = {"estimator_kind": type(self.estimator).__name__,
+                  "estimator": json_safe_params(self.estimator.get_params()),
+                  "n_features": self.n_features_in_, "n_outputs": self.n_outputs_,
+                  "output_1d": self.output_1d_, "outputs": metas}
+        return arrays, params
+
+    @classmethod
+    def _from_state(cls, state: SavedState) -> "PerOutput":
+        """One saved approximator per output (each checked by its own
+        ``_from_state``), of the template's kind, one input and output count."""
+        p = state.params
+        kinds = cls._kinds()
+        kind = p.get("estimator_kind")
+        if kind not in kinds:
+            raise ValueError(f"estimator_kind must be one of {sorted(kinds)}, got {kind!r}")
+        template = state.build(kinds[kind], p.get("estimator"))
+        metas, n_f, n_o = p.get("outputs"), p.get("n_features"), p.get("n_outputs")
+        if not isinstance(metas, list) or not metas or n_o != len(metas):
+            raise ValueError(f"n_outputs={n_o!r} must be the number of saved outputs")
+        out1 = p.get("output_1d")
+        if not isinstance(out1, bool) or (out1 and n_o != 1):
+            raise ValueError(f"output_1d must be a boolean, true only for one output, got {out1!r}")
+        models = [kinds[kind]._from_state(state.sub(f"out{k}.", meta))
+                  for k, meta in enumerate(metas)]
+        if any(m.n_features_in_ != n_f or m.n_outputs_ != 1 for m in models):
+            raise ValueError(f"every saved output must take n_features={n_f!r} inputs and give "
+                             "one output")
+        model = cls(template)
+        model.estimators_, model.n_features_in_ = models, n_f
+        model.n_outputs_, model.output_1d_ = n_o, out1
+        return model

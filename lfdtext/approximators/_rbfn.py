@@ -22,8 +22,11 @@ class RBFN(MixtureOfLinearModels):
 
     Parameters
     ----------
-    n_basis : int or sequence of int, default 10
-        Basis functions per input dimension.
+    n_basis : "auto", int or sequence of int, default "auto"
+        Basis functions per input dimension. ``"auto"`` is 10 per dimension
+        for up to 3 inputs and fewer beyond (2 per dimension from 7 inputs
+        on), so that the grid stays within 1024 functions; see
+        :class:`lfdtext.approximators.LWR`.
     intersection : float, default 0.5
         Height in (0, 1) at which neighbouring Gaussians cross.
     regularization : float, default 1e-6
@@ -48,7 +51,7 @@ class RBFN(MixtureOfLinearModels):
     _normalized = False
     _blocks = ("offsets", "positions", "shapes")
 
-    def __init__(self, n_basis: Any = 10, *, intersection: float = 0.5,
+    def __init__(self, n_basis: Any = "auto", *, intersection: float = 0.5,
                  regularization: float = 1e-6) -> None:
         self.n_basis = n_basis
         self.intersection = intersection

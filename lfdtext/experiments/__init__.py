@@ -29,12 +29,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from lfdtext._threads import single_blas_thread
 from lfdtext.experiments._fonts import use_cjk_font
 
 __all__ = [
     "SCALES",
     "check_scale",
     "use_cjk_font",
+    "single_blas_thread",
     "Table",
     "Result",
     "register",
@@ -60,16 +62,25 @@ def check_scale(scale: Any) -> str:
 class Table:
     """A small result table: column names and rows of values.
 
+    Cells hold the values themselves (numbers stay numbers, as written to
+    CSV); they are formatted only when shown (:meth:`to_markdown`): with the
+    column's entry of ``formats`` if it has one (a format spec such as
+    ``".3g"``), else floats to 4 significant digits; ``None`` (no value)
+    shows as a dash and is an empty CSV cell.
+
     Attributes
     ----------
     columns : list of str
     rows : list of list
     caption : str
+    formats : dict of str to str
+        Format spec of some columns, by name.
     """
 
     columns: Sequence[str]
     rows: list[Sequence[Any]] = field(default_factory=list)
     caption: str = ""
+    formats: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.columns = list(self.columns)
@@ -78,9 +89,17 @@ class Table:
                 raise ValueError(
                     f"rows: every row needs {len(self.columns)} values, got {len(r)}"
                 )
+        self.formats = dict(self.formats)
+        unknown = sorted(set(self.formats) - set(self.columns))
+        if unknown:
+            raise ValueError(f"formats: {unknown} are not columns of the table")
 
     @staticmethod
-    def _fmt(v: Any) -> str:
+    def _fmt(v: Any, spec: str | None = None) -> str:
+        if v is None:
+            return "—"
+        if spec is not None:
+            return format(v, spec)
         if isinstance(v, float):
             return f"{v:.4g}"
         return str(v)
@@ -89,7 +108,9 @@ class Table:
         """The table as GitHub-flavoured Markdown, after its caption in bold if ``with_caption``."""
         head = "| " + " | ".join(self.columns) + " |"
         sep = "| " + " | ".join("---" for _ in self.columns) + " |"
-        body = ["| " + " | ".join(self._fmt(v) for v in r) + " |" for r in self.rows]
+        specs = [self.formats.get(c) for c in self.columns]
+        body = ["| " + " | ".join(self._fmt(v, s) for v, s in zip(r, specs)) + " |"
+                for r in self.rows]
         table = "\n".join([head, sep, *body])
         if with_caption and self.caption:
             return f"**{self.caption}**\n\n{table}"

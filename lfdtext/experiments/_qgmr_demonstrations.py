@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from lfdtext.datasets import LETTERS2D_DT, load_letters2d
+from lfdtext.planar import rotation_2d
 from lfdtext.robot import default_pad, iiwa, inverse_kinematics
 from lfdtext.validation import check_random_state
 
@@ -78,7 +79,7 @@ def figure8_demonstrations(n_demos: int, rate_hz: float, *, n_loops: int = 3,
         uv = np.column_stack([0.5 * width * np.sin(s), 0.5 * height * np.sin(2 * s)])
         if v["slant_deg"]:
             a = np.deg2rad(rng.uniform(-v["slant_deg"], v["slant_deg"]))
-            uv = uv @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+            uv = uv @ rotation_2d(a).T
         if v["offset"]:
             uv += v["offset"] * rng.normal(size=2)
         uv += np.column_stack([_smooth_noise(rng, n, v["tremor"], 3), _smooth_noise(rng, n, v["tremor"], 3)])

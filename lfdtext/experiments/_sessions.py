@@ -1,7 +1,8 @@
 """Fitted models as byte arrays, so that a session of :func:`lfdtext.sweep.run_grid` can return them.
 
-A session's results are numbers, strings and arrays (they are written to
-``.npz`` files and sent between processes). A model with ``save``/``load``
+A session's results are numbers, strings, arrays and lists or tuples of
+them (they are written to checksummed ``.npz`` files with their exact types
+and sent between processes, :mod:`lfdtext.sweep`). A model with ``save``/``load``
 (:class:`lfdtext.mixture.GMM`, :class:`lfdtext.gmr.GMR`,
 :class:`lfdtext.quantum.QGMR`) travels as the bytes of its model file: the
 parameters come back bit for bit.

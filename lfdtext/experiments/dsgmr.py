@@ -52,8 +52,8 @@ from lfdtext.dsgmr import (attractor_path, lqr_track, simulate, stiffness_profil
                            virtual_attractor)
 from lfdtext.experiments import Result, Table, check_scale, register
 from lfdtext.experiments._figures import pyplot
-from lfdtext.experiments.tpgmm import ideal_reach
 from lfdtext.gmr import GMR
+from lfdtext.planar import hermite_path, min_jerk
 from lfdtext.robot.workspace import WritingPad, default_pad
 from lfdtext.validation import check_array, check_float, check_int
 
@@ -76,6 +76,7 @@ N_COMPONENTS = 12
 START = np.array([-1.0, 0.0, 0.0])          # nominal start pose (x, y, heading)
 TARGET = np.array([1.0, 0.0, np.pi / 2])    # the target pose, the same for every demonstration
 START_SD, HEADING_SD, NOISE = 0.15, np.radians(20.0), 0.002
+REACH_TANGENT = 1.5                         # length of the reach's Hermite tangents
 K_MIN, K_MAX = 20.0, 500.0
 HOLD = 1.0                                  # s: the controllers hold the end point this long
 K_FIXED = 100.0
@@ -90,8 +91,8 @@ CONTROLLERS = ("DS-GMR (variable stiffness)", "DS-GMR (fixed stiffness)",
 def push_demos(n_demos: int = 8, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Demonstrations from scattered starts to one target: times (T,) and paths (M, T, 2).
 
-    Each is the path of the cubic Hermite reach of
-    :func:`lfdtext.experiments.tpgmm.ideal_reach`, run through in ``DURATION``
+    Each is the cubic Hermite reach of :func:`lfdtext.planar.hermite_path`
+    (tangents of length ``REACH_TANGENT``), run through in ``DURATION``
     with a minimum-jerk timing (at rest at both ends), from a start drawn around
     ``START`` (standard deviations ``START_SD`` in position, ``HEADING_SD``
     in heading) to ``TARGET``, plus white noise of ``NOISE``.
@@ -99,12 +100,12 @@ def push_demos(n_demos: int = 8, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     n_demos = check_int(n_demos, "n_demos", minimum=2)
     rng = np.random.default_rng(seed)
     tau = np.linspace(0.0, 1.0, N_STEPS)
-    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5          # minimum-jerk timing
+    s = min_jerk(tau)          # minimum-jerk timing
     X = np.empty((n_demos, N_STEPS, 2))
     for m in range(n_demos):
         start = START + np.array([rng.normal(0, START_SD), rng.normal(0, START_SD),
                                   rng.normal(0, HEADING_SD)])
-        X[m] = ideal_reach(start, TARGET, s)
+        X[m] = hermite_path(start, TARGET, s, REACH_TANGENT)
     X += rng.normal(scale=NOISE, size=X.shape)
     return DURATION * tau, X
 

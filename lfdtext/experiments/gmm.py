@@ -24,7 +24,7 @@ import numpy as np
 
 from lfdtext.datasets import LETTERS2D_DT, load_letters2d
 from lfdtext.experiments import Result, Table, check_scale, register
-from lfdtext.experiments._figures import closed, pyplot as _plt
+from lfdtext.experiments._figures import closed, plot_gaussian_ellipses, pyplot as _plt
 from lfdtext.experiments._sessions import model_bytes, model_from_bytes
 from lfdtext.mixture import GMM
 from lfdtext.sweep import run_grid
@@ -386,44 +386,6 @@ def figures(data: GMMData) -> dict[str, Any]:
 
 
 # --- plotting ----------------------------------------------------------------
-
-def plot_gaussian_ellipses(ax: Any, means: np.ndarray, covariances: np.ndarray, *,
-                           n_std: float = 2.0, **kwargs: Any) -> list:
-    """Draw the ``n_std``-sigma ellipse of each 2-D Gaussian on ``ax``.
-
-    Parameters
-    ----------
-    ax : matplotlib Axes
-    means : array_like of shape (K, 2)
-    covariances : array_like of shape (K, 2, 2)
-    n_std : float, default 2
-        Radius in standard deviations (Mahalanobis distance).
-    **kwargs
-        Passed to :class:`matplotlib.patches.Polygon` (e.g. ``color``, ``alpha``).
-
-    Returns
-    -------
-    list of matplotlib patches
-    """
-    from matplotlib.patches import Polygon   # lazy: importing the experiments does not load matplotlib
-
-    means = check_array(means, "means", n_columns=2)
-    covariances = check_array(covariances, "covariances", ndim=3)
-    if covariances.shape != (means.shape[0], 2, 2):
-        raise ValueError(f"covariances must have shape ({means.shape[0]}, 2, 2), "
-                         f"got {covariances.shape}")
-    kwargs.setdefault("alpha", 0.3)
-    angle = np.linspace(0.0, 2.0 * np.pi, 64)
-    circle = np.stack([np.cos(angle), np.sin(angle)])
-    patches = []
-    for mu, cov in zip(means, covariances):
-        vals, vecs = np.linalg.eigh(cov)
-        pts = mu[:, None] + n_std * (vecs * np.sqrt(np.maximum(vals, 0.0))) @ circle
-        patch = Polygon(pts.T, closed=True, **kwargs)
-        ax.add_patch(patch)
-        patches.append(patch)
-    return patches
-
 
 def plot_em_curves(data: GMMData):
     """EM mean log-likelihood per iteration, one line per letter."""

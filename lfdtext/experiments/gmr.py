@@ -33,9 +33,8 @@ from scipy.stats import chi2
 
 from lfdtext.datasets import LETTERS2D_DT, load_letters2d
 from lfdtext.experiments import Result, Table, check_scale, register
-from lfdtext.experiments._figures import closed, pyplot as _plt
+from lfdtext.experiments._figures import closed, plot_gaussian_ellipses, pyplot as _plt
 from lfdtext.experiments._sessions import model_bytes, model_from_bytes
-from lfdtext.experiments.gmm import plot_gaussian_ellipses
 from lfdtext.gmr import GMR
 from lfdtext.sweep import run_grid
 from lfdtext.validation import check_array, check_int
@@ -49,6 +48,7 @@ __all__ = [
     "plot_rmse_vs_k",
     "plot_bands",
     "plot_covariance_forms",
+    "plot_gaussian_ellipses",
     "GMRData",
     "grid",
     "session",

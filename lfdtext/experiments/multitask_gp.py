@@ -11,7 +11,7 @@ and tests on the whole official *test* set (4449 rows). Only the test set is
 shipped with the book (:func:`lfdtext.datasets.load_sarcos`), so here its
 rows are split once, by a fixed random permutation, into a training pool
 (3449 rows) from which the training sets are drawn, and 1000 held-out test
-rows (:func:`sarcos_split`). Because the rows are samples along continuous
+rows (:func:`lfdtext.datasets.sarcos_split`). Because the rows are samples along continuous
 trajectories, held-out rows have close neighbours in the pool: this is an
 easier, interpolating setting than the paper's, so absolute nMSE values are
 not comparable, only the trends. The paper's additional single run on all
@@ -27,15 +27,14 @@ excitation trajectories that no training row comes from.
 """
 from __future__ import annotations
 
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Iterator, Sequence
+from typing import Any, Sequence
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from lfdtext.datasets import load_sarcos
+from lfdtext._threads import single_blas_thread
+from lfdtext.datasets import sarcos_split
 from lfdtext.experiments import Result, Table, check_scale, register
 from lfdtext.experiments._figures import pyplot
 from lfdtext.gp import GPR, MultiTaskGP, nmse
@@ -44,7 +43,7 @@ from lfdtext.sweep import run_grid
 from lfdtext.validation import check_float, check_int, check_random_state, check_rows
 
 __all__ = [
-    "SETTINGS", "IIWA_SETTINGS", "NOMINAL_MASS_SCALE", "single_threaded_blas", "sarcos_split",
+    "SETTINGS", "IIWA_SETTINGS", "NOMINAL_MASS_SCALE",
     "learning_curves", "sarcos_session", "plot_learning_curves", "IIWA_DT", "simulated_torques",
     "iiwa_dataset",
     "iiwa_residual_models", "nominal_torques",
@@ -57,45 +56,6 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "default": dict(sizes=(100, 200, 400), repeats=2, n_restarts=0),
     "full": dict(sizes=tuple(range(100, 1200, 100)), repeats=5, n_restarts=1),
 }
-
-
-@contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Run the enclosed code with one BLAS thread.
-
-    The GP matrices here are at most about 1000 x 1000: a second BLAS thread
-    gains little on them, and on a machine whose cores are busy with other
-    work, spinning BLAS threads slow every call down many times over.
-    """
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
-
-
-def sarcos_split(n_test: int = 1000, seed: int = 0):
-    """Split the SARCOS rows into a training pool and held-out test rows.
-
-    Parameters
-    ----------
-    n_test : int, default 1000
-        Number of held-out rows.
-    seed : int, default 0
-        Seed of the fixed permutation.
-
-    Returns
-    -------
-    X : ndarray of shape (4449, 21)
-        Joint positions, velocities, accelerations.
-    Y : ndarray of shape (4449, 7)
-        Joint torques.
-    pool : ndarray of int
-        Row indices training sets are drawn from.
-    test : ndarray of int
-        Held-out row indices.
-    """
-    X, Y = load_sarcos()
-    n_test = check_int(n_test, "n_test", minimum=1, maximum=len(X) - 100)
-    perm = np.random.default_rng(seed).permutation(len(X))
-    return X, Y, np.sort(perm[n_test:]), np.sort(perm[:n_test])
 
 
 def learning_curves(sizes: Sequence[int], repeats: int, *, n_restarts: int = 0,
@@ -159,13 +119,13 @@ def sarcos_session(params: dict[str, Any], seed: int) -> dict[str, Any]:
 
     ``params`` holds ``rows`` (indices into the SARCOS rows), ``fit_seed``
     (both models' ``random_state``) and ``n_restarts``; ``seed`` is not used.
-    Runs with one BLAS thread (:func:`single_threaded_blas`). Returns the
+    Runs with one BLAS thread (:func:`lfdtext._threads.single_blas_thread`). Returns the
     test nMSE per joint ``gpr`` and ``mtgp`` and the learned ``task_correlation``.
     """
     X, Y, _, test = sarcos_split()
     idx = np.asarray(params["rows"], dtype=np.intp)
     n_restarts, fit_seed = int(params["n_restarts"]), int(params["fit_seed"])
-    with single_threaded_blas():
+    with single_blas_thread():
         g = GPR(n_restarts=n_restarts, random_state=fit_seed).fit(X[idx], Y[idx])
         gpr = nmse(Y[test], g.predict(X[test]))
         mt = MultiTaskGP(n_restarts=n_restarts, random_state=fit_seed).fit(X[idx], Y[idx])
@@ -407,7 +367,7 @@ def iiwa_residual_models(n_train_trajectories: int = 3, n_test_trajectories: int
     seen = np.setdiff1d(pool, tr)
     R = Y - nominal_torques(nominal, X)
     seed = int(rng.integers(2**31))
-    with single_threaded_blas():
+    with single_blas_thread():
         gpr = GPR(n_restarts=n_restarts, random_state=seed).fit(X[tr], R[tr])
         mtgp = MultiTaskGP(n_restarts=n_restarts, random_state=seed).fit(X[tr], R[tr])
         base = nominal_torques(nominal, X[te])
@@ -469,7 +429,7 @@ def tracking_comparison(models: dict[str, Any], duration: float = 4.0,
     }
     sim = MujocoArm(arm)
     try:
-        with single_threaded_blas():
+        with single_blas_thread():
             results = {name: sim.track(t, q, v, a, feedforward=ff)
                        for name, ff in controllers.items()}
     finally:

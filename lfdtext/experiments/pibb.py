@@ -359,7 +359,7 @@ def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
 
     # 1. Fig. 3: PI^BB on ||theta|| in 2-D, eq 24 as printed
     c2 = cfg["pibb_2d"]
-    data.pibb_2d = PIBB(covar_update="pibb", random_state=0).optimize(
+    data.pibb_2d = PIBB(covar_update="printed", random_state=0).optimize(
         lambda th: np.linalg.norm(th, axis=1), np.asarray(c2["theta0"]), c2["sigma0"],
         c2["n_updates"])
 
@@ -396,7 +396,7 @@ def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
         return task.cost(*lin5(th))
 
     for arm in ("pibb", "decay", "pibb-filtered"):
-        covar = "pibb" if arm == "pibb-filtered" else arm
+        covar = {"pibb": "printed", "pibb-filtered": "pibb"}.get(arm, arm)
         for s0 in cc["sigma0"]:
             expl, costs, means, covs = [], [], [], []
             for seed in range(cc["n_seeds"]):
@@ -440,9 +440,11 @@ def _covar_text(r: dict[str, Any]) -> str:
     c = r.get("covar_update", "pibb")
     if c == "decay":
         return f"decay {r.get('decay'):g}"
+    if c == "printed":
+        return "eq 24"
     if c == "pibb":
         lr = r.get("learning_rate")
-        return "eq 24" if lr is None else f"eq 24, lr {lr:g}"
+        return "eq 24, lr 0.1" if lr is None else f"eq 24, lr {lr:g}"
     return str(c)
 
 

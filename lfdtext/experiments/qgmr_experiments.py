@@ -581,117 +581,149 @@ def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
 
 
 def tables(data: QGMRExperimentsData) -> dict[str, Table]:
-    """The twins of Tables II, III and IV, the per-Q detail and the start-noise sweep."""
-    evals = data.evals
-    out: dict[str, Table] = {}
+    """The twins of Tables II, III and IV, the per-Q detail and the start-noise sweep.
 
-    # Table II twin (best mean MSE) with the guards.
+    Cells hold numbers (means, standard deviations, model sizes and counts in
+    columns of their own); each table's ``formats`` say how they are shown.
+    """
+    evals = data.evals
+    return {"table2": _table2(evals), "per_q": _per_q_table(evals), "table4": _table4(evals),
+            "table3": _table3(evals, data.reach_cm), "noise": _noise_table(evals)}
+
+
+def _table2(evals: dict) -> Table:
+    """Table II twin (best mean MSE) with the guards."""
+    columns = ["task", "setting", "hold start (baseline)"]
+    formats = {"hold start (baseline)": ".3g", "LGP": ".3g", "published GMR (NAO L8)": ".2g",
+               "published LGPR (NAO L8)": ".3g", "published QGMR (NAO L8)": ".2g"}
+    for kind in KINDS:
+        columns += [f"{kind} mean", f"{kind} sd", f"{kind} best Q", f"{kind} median",
+                    f"{kind} diverged", f"{kind} collapsed"]
+        formats.update({f"{kind} mean": ".3g", f"{kind} sd": ".2g", f"{kind} median": ".3g"})
+    columns += ["LGP", "published GMR (NAO L8)", "published LGPR (NAO L8)",
+                "published QGMR (NAO L8)"]
     rows = []
     for (name, setting), r in evals.items():
-        row = [name, setting, f"{r.hold:.3g}"]
-        for kind in ("GMR", "QGMR", "QGMR-w"):
+        row = [name, setting, float(r.hold)]
+        for kind in KINDS:
             qi = best_q(r, kind)
             mean, sd, med, ndiv = mse_stats(r.mse[kind][qi])
-            ncol = int(r.collapsed[kind][qi].sum())
-            row += [f"{mean:.3g} (±{sd:.2g}) Q={r.Q[qi]}", f"{med:.3g}", f"{ndiv}/{ncol}"]
-        row.append(f"{r.lgpr:.3g}")
+            row += [float(mean), float(sd), int(r.Q[qi]), float(med), int(ndiv),
+                    int(r.collapsed[kind][qi].sum())]
+        row.append(float(r.lgpr))
         if name.startswith("figure8"):
             pub = PUBLISHED_MSE[setting]
-            row.append(f"{pub['GMR'][0]:.2g} / {pub['LGPR'][0]:.3g} / {pub['QGMR'][0]:.2g}")
+            row += [pub["GMR"][0], pub["LGPR"][0], pub["QGMR"][0]]
         else:
-            row.append("—")
+            row += [None, None, None]
         rows.append(row)
-    out["table2"] = Table(
-        ["task", "setting", "hold start (baseline)", "GMR mean (sd)", "GMR median", "GMR div/collapsed",
-         "QGMR mean (sd)", "QGMR median", "QGMR div/collapsed",
-         "QGMR-w mean (sd)", "QGMR-w median", "QGMR-w div/collapsed", "LGP",
-         "published GMR / LGPR / QGMR (NAO L8)"], rows,
+    return Table(
+        columns, rows, formats=formats,
         caption="Twin of Table II: reproduction MSE after DTW alignment at each model's best Q "
                 "(fewest diverged runs, then lowest mean); diverged runs are excluded from mean/sd "
                 "and counted as infinite in the median; QGMR = trained by (24)-(27) with gamma=2; "
                 "QGMR-w = EM-trained GMM with quantum weights (33); LGP = local GP regression "
                 "(lfdtext.gp.LGPR, one fit, seed-0 start)")
 
-    # Per-Q detail table.
+
+def _per_q_table(evals: dict) -> Table:
+    """MSE and the guards per model size Q."""
+    columns = ["task", "setting", "Q"]
+    formats = {}
+    for kind in KINDS:
+        columns += [f"{kind} mean", f"{kind} median", f"{kind} diverged", f"{kind} collapsed"]
+        formats.update({f"{kind} mean": ".3g", f"{kind} median": ".3g"})
+    columns += ["QGMM fits", "QGMM training monotone in (23)"]
     rows = []
     for (name, setting), r in evals.items():
         for qi, Q in enumerate(r.Q):
-            row = [name, setting, Q]
-            for kind in ("GMR", "QGMR", "QGMR-w"):
+            row = [name, setting, int(Q)]
+            for kind in KINDS:
                 mean, sd, med, ndiv = mse_stats(r.mse[kind][qi])
-                row += [f"{mean:.3g}", f"{med:.3g}", ndiv, int(r.collapsed[kind][qi].sum())]
-            row.append(f"{int(r.monotone[qi].sum())}/{r.monotone.shape[1]}")
+                row += [float(mean), float(med), int(ndiv), int(r.collapsed[kind][qi].sum())]
+            row += [int(r.monotone.shape[1]), int(r.monotone[qi].sum())]
             rows.append(row)
-    out["per_q"] = Table(
-        ["task", "setting", "Q", "GMR mean", "GMR median", "GMR diverged", "GMR collapsed",
-         "QGMR mean", "QGMR median", "QGMR diverged", "QGMR collapsed",
-         "QGMR-w mean", "QGMR-w median", "QGMR-w diverged", "QGMR-w collapsed",
-         "QGMM training monotone in (23)"], rows,
+    return Table(
+        columns, rows, formats=formats,
         caption="MSE per model size Q (mean over non-diverged seeds); last column: QGMM fits "
                 "whose approximate log-likelihood (23) never decreased during training")
 
-    # Table IV twin: Student t-tests at the Q where QGMR is best.
+
+def _table4(evals: dict) -> Table:
+    """Table IV twin: Student t-tests at the Q where QGMR is best."""
     rows = []
     for (name, setting), r in evals.items():
         qi = best_q(r, "QGMR")
         a, b, c = r.mse["GMR"][qi], r.mse["QGMR"][qi], r.mse["QGMR-w"][qi]
-        p, pw = student_t_pvalue(a, b), student_t_pvalue(a, c)
         ncol = int(r.collapsed["QGMR"][qi].sum())
         better = "QGMR" if np.median(b) < np.median(a) else "GMR"
         if better == "QGMR" and ncol:
             better += f" (but {ncol} collapsed fit(s))"
-        pub = f"{PUBLISHED_P[setting]:.1e}" if name.startswith("figure8") else "—"
-        rows.append([name, setting, r.Q[qi], f"{p:.2g}", better, f"{pw:.2g}", pub])
-    out["table4"] = Table(
+        pub = PUBLISHED_P[setting] if name.startswith("figure8") else None
+        rows.append([name, setting, int(r.Q[qi]), student_t_pvalue(a, b), better,
+                     student_t_pvalue(a, c), pub])
+    return Table(
         ["task", "setting", "Q", "p (GMR vs QGMR)", "lower median", "p (GMR vs QGMR-w)",
          "published p (NAO L8)"], rows,
+        formats={"p (GMR vs QGMR)": ".2g", "p (GMR vs QGMR-w)": ".2g",
+                 "published p (NAO L8)": ".1e"},
         caption="Twin of Table IV: two-sample Student t-test on the per-seed MSEs (finite runs)")
 
-    # Table III twin: joint and end-effector error of the median-MSE seed.
+
+def _table3(evals: dict, reach_cm: float) -> Table:
+    """Table III twin: joint and end-effector error of the median-MSE seed."""
+    columns = ["task", "setting"]
+    for kind in ("GMR", "QGMR"):
+        columns += [f"{kind} joint MSE (rad²)", f"{kind} end-effector MSE (cm²)"]
+    measured = ("lever arm {} (cm)", "RMS end-effector error {} (% of reach)")
+    published = ("published joint MSE {} (printed unit 'rad')",
+                 "published end-effector MSE {} (printed unit 'cm', read as cm²)",
+                 "published lever arm {} (cm)",
+                 "published RMS end-effector error {} (% of NAO reach)")
+    for name in measured + published:
+        columns += [name.format("GMR"), name.format("QGMR")]
+    specs = dict(zip(measured + published, (".3g", ".2g", ".2g", ".3g", ".2g", ".2g")))
+    formats = {c: ".3g" for c in columns[2:6]}
+    formats.update({name.format(k): spec for name, spec in specs.items() for k in ("GMR", "QGMR")})
     rows = []
     for key in FIGURE8_KEYS:
-        r = evals[key]
-        setting = key[1]
-        row = [key[0], setting]
-        lever, pct = [], []
+        r, pub = evals[key], PUBLISHED_EE[key[1]]
+        row = [key[0], key[1]]
+        err = {kind: end_effector_error(r, kind)[1:] for kind in ("GMR", "QGMR")}
         for kind in ("GMR", "QGMR"):
-            _, joint, ee = end_effector_error(r, kind)
-            row += [f"{joint:.3g}", f"{ee:.3g}"]
-            lever.append(f"{np.sqrt(ee / joint):.3g}")
-            pct.append(f"{100.0 * np.sqrt(ee) / data.reach_cm:.2g}")
-        pub = PUBLISHED_EE[setting]
-        row += [" / ".join(lever), " / ".join(pct),
-                f"{pub['GMR'][0]:.2g} / {pub['QGMR'][0]:.2g}", f"{pub['GMR'][1]:.3g} / {pub['QGMR'][1]:.3g}",
-                " / ".join(f"{np.sqrt(pub[k][1] / pub[k][0]):.2g}" for k in ("GMR", "QGMR")),
-                " / ".join(f"{100.0 * np.sqrt(pub[k][1]) / NAO_REACH_CM:.2g}" for k in ("GMR", "QGMR"))]
+            row += [float(err[kind][0]), float(err[kind][1])]
+        row += [float(np.sqrt(ee / joint)) for joint, ee in err.values()]
+        row += [float(100.0 * np.sqrt(ee) / reach_cm) for _, ee in err.values()]
+        row += [pub["GMR"][0], pub["QGMR"][0], pub["GMR"][1], pub["QGMR"][1]]
+        row += [float(np.sqrt(pub[k][1] / pub[k][0])) for k in ("GMR", "QGMR")]
+        row += [float(100.0 * np.sqrt(pub[k][1]) / NAO_REACH_CM) for k in ("GMR", "QGMR")]
         rows.append(row)
-    out["table3"] = Table(
-        ["task", "setting", "GMR joint MSE (rad²)", "GMR end-effector MSE (cm²)", "QGMR joint MSE (rad²)",
-         "QGMR end-effector MSE (cm²)", "lever arm GMR / QGMR (cm)",
-         "RMS end-effector error GMR / QGMR (% of reach)",
-         "published joint MSE GMR / QGMR (printed unit 'rad')",
-         "published end-effector MSE GMR / QGMR (printed unit 'cm', read as cm²)",
-         "published lever arm GMR / QGMR (cm)",
-         "published RMS end-effector error GMR / QGMR (% of NAO reach)"],
-        rows, caption="Twin of Table III (figure-8, median seed at each model's best Q). Lever arm: "
-                      "sqrt(end-effector MSE / joint MSE), the pen-tip displacement per radian of "
-                      f"joint error; reach: shoulder to pen tip, {data.reach_cm:.0f} cm for the iiwa, "
-                      f"{NAO_REACH_CM:.1f} cm shoulder to hand for the NAO")
+    return Table(
+        columns, rows, formats=formats,
+        caption="Twin of Table III (figure-8, median seed at each model's best Q). Lever arm: "
+                "sqrt(end-effector MSE / joint MSE), the pen-tip displacement per radian of "
+                f"joint error; reach: shoulder to pen tip, {reach_cm:.0f} cm for the iiwa, "
+                f"{NAO_REACH_CM:.1f} cm shoulder to hand for the NAO")
 
+
+def _noise_table(evals: dict) -> Table:
+    """Median MSE against the amplitude of the start noise, each model at its best Q."""
+    columns = ["task", "setting", "start noise a", "hold start"]
+    formats = {"hold start": ".3g"}
+    for kind in KINDS:
+        columns += [f"{kind} median", f"{kind} diverged"]
+        formats[f"{kind} median"] = ".3g"
     rows = []
     for (name, setting), r in evals.items():
-        best = {kind: best_q(r, kind) for kind in ("GMR", "QGMR", "QGMR-w")}
+        best = {kind: best_q(r, kind) for kind in KINDS}
         for ai, a in enumerate(NOISE_SWEEP):
-            row = [name, setting, a, f"{r.hold_sweep[ai]:.3g}"]
-            for kind in ("GMR", "QGMR", "QGMR-w"):
+            row = [name, setting, a, float(r.hold_sweep[ai])]
+            for kind in KINDS:
                 m = r.sweep[kind][ai, best[kind]]
-                row.append(f"{np.median(m):.3g} ({int(np.sum(~np.isfinite(m)))})")
+                row += [float(np.median(m)), int(np.sum(~np.isfinite(m)))]
             rows.append(row)
-    out["noise"] = Table(
-        ["task", "setting", "start noise a", "hold start", "GMR median (diverged)",
-         "QGMR median (diverged)", "QGMR-w median (diverged)"], rows,
+    return Table(
+        columns, rows, formats=formats,
         caption="Reproduction MSE (DTW-aligned, median over seeds; diverged runs counted as "
                 "infinite) against the amplitude a of the start noise U(0, a), each model at "
                 "its best Q of the Table II twin")
-
-    return out

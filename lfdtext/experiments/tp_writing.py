@@ -34,6 +34,7 @@ from tqdm import tqdm
 from lfdtext.datasets import POEM_GENERATED, POEM_TAUGHT, load_hanzi_medians
 from lfdtext.experiments import Result, Table, check_scale, register, use_cjk_font
 from lfdtext.experiments._figures import closed, pyplot
+from lfdtext.planar import rotation_2d
 from lfdtext.robot import WritingPad, glyph_to_pad, iiwa, inverse_kinematics
 from lfdtext.tpgmm import TPGMR, local_views, time_frames
 from lfdtext.writing import (StrokeLibrary, character_distance, compose_character,
@@ -127,7 +128,7 @@ def pad_demonstrations(ideal, pads, random_state: int = 0, arm: Any = None,
     for pad in pads:
         ang = np.deg2rad(1.5) * rng.standard_normal()
         k = 1.0 + 0.02 * rng.standard_normal()
-        Rm = k * np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+        Rm = k * rotation_2d(ang)
         wob = (np.sin(3 * np.pi * s) * rng.normal(0.0, 4e-4, 2)
                + np.sin(7 * np.pi * s) * rng.normal(0.0, 3e-4, 2))
         uv = ideal.uv @ Rm.T + rng.normal(0.0, 5e-4, 2) + wob
@@ -266,7 +267,7 @@ def compute(scale: str = "default", progress: bool = False) -> TPWritingData:
         fr = [_pad_frames(p, with_base) for p in pads]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            models[name] = TPGMR(k, in_dims=[0], order="gmr-then-product", init="time",
+            models[name] = TPGMR(k, in_dims=[0], order="gmr-then-product",
                                  reg_covar=1e-8, max_iter=100, random_state=0).fit(
                 demos, np.array([a for a, _ in fr]), np.array([b for _, b in fr]))
     poses = {f"taught {i + 1}": p for i, p in enumerate(taught_poses)}
@@ -375,7 +376,7 @@ def plot_strokes(data: TPWritingData):
         for i in range(4):
             ang = rng.uniform(-0.5, 0.5)
             c = ref[-1] - ref[0]
-            R = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+            R = rotation_2d(ang)
             p0 = rng.uniform(200, 500, 2)
             p1 = p0 + rng.uniform(0.6, 1.4) * (R @ c)
             d0, d1 = stroke_directions(ref)

@@ -52,6 +52,7 @@ from lfdtext.dsgmr import lqr_track, simulate, virtual_attractor
 from lfdtext.experiments import Result, Table, check_scale, register
 from lfdtext.experiments._figures import pyplot
 from lfdtext.gmr import GMR
+from lfdtext.planar import hermite_path, rotation_2d
 from lfdtext.tpgmm import TPGMR, local_views, time_frames
 from lfdtext.validation import check_int
 
@@ -80,10 +81,6 @@ TP_METHODS = METHODS[:2]
 #: TP-GMR order used under DS-GMR and the LQR tracker (the tutorial's TP-GMR
 #: route: GMR in every frame, then the product of the per-frame predictions).
 CONTROLLER_ORDER = "gmr-then-product"
-
-
-def _rot(a: float) -> np.ndarray:
-    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
 
 
 @dataclass
@@ -126,13 +123,7 @@ def pose_frames(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def ideal_reach(pose0: np.ndarray, pose1: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Cubic Hermite curve from ``pose0`` to ``pose1`` along their headings; (T, 2)."""
-    s = (t - t[0]) / (t[-1] - t[0])
-    h00, h01 = 2 * s**3 - 3 * s**2 + 1, -2 * s**3 + 3 * s**2
-    h10, h11 = s**3 - 2 * s**2 + s, s**3 - s**2
-    d0 = TANGENT * _rot(pose0[2])[:, 0]
-    d1 = TANGENT * _rot(pose1[2])[:, 0]
-    return (np.outer(h00, pose0[:2]) + np.outer(h01, pose1[:2])
-            + np.outer(h10, d0) + np.outer(h11, d1))
+    return hermite_path(pose0, pose1, (t - t[0]) / (t[-1] - t[0]), TANGENT)
 
 
 def sample_frames(n: int, rng: np.random.Generator, where: str = "inside") -> np.ndarray:
@@ -190,7 +181,7 @@ def fit_orders(train: ReachingSet, k: int, seed: int = 0) -> dict[str, TPGMR]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         for order in ("product-then-gmr", "gmr-then-product"):
-            out[order] = TPGMR(k, [0], order=order, init="time", max_iter=300,
+            out[order] = TPGMR(k, [0], order=order, max_iter=300,
                                random_state=seed).fit(train.data(), A, b)
     return out
 
@@ -211,13 +202,13 @@ def reproduce(train: ReachingSet, poses: np.ndarray, k: int, seed: int = 0,
         for order, name in (("product-then-gmr", "TP-GMR (product, GMR)"),
                             ("gmr-then-product", "TP-GMR (GMR per frame, product)")):
             if name in methods:
-                model = TPGMR(k, [0], order=order, init="time", max_iter=300,
+                model = TPGMR(k, [0], order=order, max_iter=300,
                               random_state=seed).fit(train.data(), A, b)
                 out[name] = np.stack([model.predict(t, a, c) for a, c in zip(nA, nb)])
         if "DS-GMR" in methods:
             Y = np.stack([virtual_attractor(x, dt, K_P, K_V) for x in train.X])
             att = np.concatenate([train.data()[..., :1], Y], axis=2)
-            model = TPGMR(k, [0], order=CONTROLLER_ORDER, init="time", max_iter=300,
+            model = TPGMR(k, [0], order=CONTROLLER_ORDER, max_iter=300,
                           random_state=seed).fit(att, A, b)
             eye = np.eye(2)
             runs = []
@@ -226,7 +217,7 @@ def reproduce(train: ReachingSet, poses: np.ndarray, k: int, seed: int = 0,
                 runs.append(simulate(mu, K_P * eye, K_V * eye, dt, x0=pose[0, :2])[0])
             out["DS-GMR"] = np.stack(runs)
         if "LQR (minimal intervention)" in methods:
-            model = TPGMR(k, [0], order=CONTROLLER_ORDER, init="time", max_iter=300,
+            model = TPGMR(k, [0], order=CONTROLLER_ORDER, max_iter=300,
                           random_state=seed).fit(train.data(), A, b)
             runs = []
             for a, c, pose in zip(nA, nb, poses):
@@ -407,7 +398,7 @@ def figures(data: ReachingData) -> dict[str, Any]:
     for x, pose in zip(demo.X, demo.poses):
         ax.plot(x[:, 0], x[:, 1], color="0.4", lw=1)
         for p, col in zip(pose, ("tab:blue", "tab:red")):
-            d = 0.25 * _rot(p[2])[:, 0]
+            d = 0.25 * rotation_2d(p[2])[:, 0]
             ax.arrow(p[0], p[1], d[0], d[1], color=col, width=0.01)
     ax.set_title("demonstrations (start frame blue, target red)")
     colors = dict(zip(METHODS, ("tab:green", "tab:olive", "tab:purple", "tab:cyan", "tab:orange",
@@ -431,7 +422,7 @@ def figures(data: ReachingData) -> dict[str, Any]:
 
 
 def _arrow(ax, pose, color, length=0.25):
-    d = length * _rot(pose[2])[:, 0]
+    d = length * rotation_2d(pose[2])[:, 0]
     ax.arrow(pose[0], pose[1], d[0], d[1], color=color, width=0.01)
 
 

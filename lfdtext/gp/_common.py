@@ -9,10 +9,9 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 from scipy.linalg import cholesky, cython_blas, cython_lapack, lapack, solve_triangular
-from scipy.optimize import minimize
 
 from lfdtext.base import check_has_features, check_target_given
-from lfdtext.validation import check_array, check_consistent_rows, check_float
+from lfdtext.validation import check_array, check_consistent_rows, check_float, check_magnitude
 
 __all__ = ["CholeskyError", "jittered_cholesky", "nmse"]
 
@@ -280,6 +279,12 @@ def _check_training_data(X: Any, y: Any, estimator: Any, name: str = "y",
     check_target_given(y, name, estimator)
     y = check_array(y, name, ndim=ndim, min_rows=2)
     check_consistent_rows(**{"X": X, name: y})
+    check_magnitude(X, "X")
+    if getattr(estimator, "normalize", True) is False:
+        # raw targets enter y^T C^-1 y and its gradient (C^-1 y)(C^-1 y)^T with
+        # C down to the smallest noise variance: 1e100 keeps both finite
+        check_magnitude(y, name, 1e100, hint=" or use normalize=True")
+    check_magnitude(y, name)
     return X, y
 
 
@@ -299,8 +304,37 @@ class _Standardiser:
         return (A - self.mean) / self.std
 
 
+def _restart_starts(theta0: np.ndarray, lo: np.ndarray, hi: np.ndarray, n_restarts: int,
+                    rng: np.random.Generator) -> list[np.ndarray]:
+    """``theta0`` and ``n_restarts`` starts drawn uniformly inside the bounds.
+
+    ``theta`` holds log-hyperparameters, so a uniform draw in ``[lo, hi]`` is
+    log-uniform in the hyperparameters (as scikit-learn's
+    ``GaussianProcessRegressor`` draws its restarts). Coordinates without
+    finite bounds (e.g. the entries of a Cholesky factor) keep ``theta0``.
+
+    Why the bounds and not a perturbation of ``theta0``: on the data of
+    scikit-learn's ``test_random_starts`` (25 points, 2 inputs, 4 restarts,
+    seeds 0-9, scikit-learn's kernel bounds and initial values) the best log
+    marginal likelihood was, as mean (std) over the seeds: -39.78 (2.77;
+    the best optimum -34.32 found in 1 of 10 seeds) with ``theta0 + N(0, 1)``
+    starts, -35.95 (3.07; 5 of 10, and -34.73 in 2 more) with this draw, and
+    scikit-learn's -36.65 (3.56; 7 of 10). ``tests/test_gp.py`` checks the
+    comparison with scikit-learn.
+    """
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    starts = [theta0]
+    for _ in range(n_restarts):
+        t = theta0.copy()
+        t[finite] = rng.uniform(lo[finite], hi[finite])
+        starts.append(t)
+    return starts
+
+
 def _minimise(objective, starts: list[np.ndarray], bounds: list[tuple[float, float]],
               max_iter: int, args: tuple) -> tuple[np.ndarray, float]:
+    from scipy.optimize import minimize   # at first fit: it costs a fifth of a second to import
+
     f = _safe(objective)
     best_x, best_f = None, np.inf
     for x0 in starts:

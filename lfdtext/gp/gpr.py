@@ -8,10 +8,12 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from lfdtext._threads import with_single_blas_thread
-from lfdtext.base import BaseEstimator, check_is_fitted, check_n_features, RegressorMixin
+from lfdtext.base import (BaseEstimator, RegressorMixin, SaveLoadMixin, check_is_fitted,
+                          check_n_features)
 from lfdtext.gaussian import LOG_2PI as _LOG_2PI
 from lfdtext.kernels import se_ard, se_ard_log_length_scale_grad
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
+from lfdtext.gp._state import gpr_from_state, gpr_state
 from lfdtext.gp._common import (
     _check_bounds,
     _check_training_data,
@@ -20,6 +22,7 @@ from lfdtext.gp._common import (
     _initial_length_scale,
     jittered_cholesky,
     _minimise,
+    _restart_starts,
     _Standardiser,
 )
 
@@ -72,7 +75,7 @@ def gpr_neg_log_marginal_likelihood(theta: np.ndarray, X: np.ndarray,
     return value, grad
 
 
-class GPR(RegressorMixin, BaseEstimator):
+class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
     """Gaussian-process regression with a squared-exponential ARD kernel.
 
     Parameters
@@ -89,7 +92,10 @@ class GPR(RegressorMixin, BaseEstimator):
     optimize : bool, default True
         Learn the hyperparameters by maximising the log marginal likelihood.
     n_restarts : int, default 2
-        Extra optimiser runs from random starting points.
+        Extra optimiser runs, each from log-hyperparameters drawn uniformly
+        inside the bounds (log-uniform hyperparameters, as scikit-learn
+        draws them); the best run is kept. The measurement that chose this
+        draw is in ``lfdtext.gp._common._restart_starts``.
     max_iter : int, default 200
         L-BFGS-B iterations per run.
     normalize : bool, default True
@@ -199,9 +205,7 @@ class GPR(RegressorMixin, BaseEstimator):
         thetas = np.empty((m, p + 2))
         for j in range(m):
             if self.optimize:
-                starts = [theta0]
-                for _ in range(n_restarts):
-                    starts.append(np.clip(theta0 + rng.normal(0.0, 1.0, p + 2), lo, hi))
+                starts = _restart_starts(theta0, lo, hi, n_restarts, rng)
                 thetas[j], _ = _minimise(gpr_neg_log_marginal_likelihood, starts, bounds,
                                          max_iter, (Xs, Ys[:, j]))
             else:
@@ -278,3 +282,14 @@ class GPR(RegressorMixin, BaseEstimator):
             mean = mean[:, 0]
             std = std[:, 0] if return_std else None
         return (mean, std) if return_std else mean
+
+    # ------------------------------------------------------------ persistence
+    _fitted_attribute = "length_scale_"
+
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        return gpr_state(self)
+
+    @classmethod
+    def _from_state(cls, state: Any) -> "GPR":
+        """Rebuild from saved arrays (checks: :mod:`lfdtext.gp._state`)."""
+        return gpr_from_state(cls, state)

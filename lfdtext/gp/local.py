@@ -8,9 +8,12 @@ from typing import Any
 import numpy as np
 
 from lfdtext._threads import with_single_blas_thread
-from lfdtext.base import BaseEstimator, check_is_fitted, check_n_features, RegressorMixin
+from lfdtext.base import (BaseEstimator, RegressorMixin, SaveLoadMixin, check_is_fitted,
+                          check_n_features)
 from lfdtext.kernels import se_ard
-from lfdtext.validation import check_array, check_float, check_int, check_random_state
+from lfdtext.validation import (check_array, check_finite_result, check_float, check_int,
+                                check_random_state)
+from lfdtext.gp._state import lgpr_from_state, lgpr_state
 from lfdtext.gp._common import (
     _check_training_data,
     _cho_solve,
@@ -26,7 +29,7 @@ __all__ = ["LGPR"]
 # --------------------------------------------------------------------------
 # local GP regression (Nguyen-Tuong, Seeger and Peters)
 # --------------------------------------------------------------------------
-class LGPR(RegressorMixin, BaseEstimator):
+class LGPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
     """Local Gaussian-process regression (LGP) of Nguyen-Tuong, Seeger and Peters.
 
     The inputs are standardised column-wise, then visited in the order
@@ -260,6 +263,26 @@ class LGPR(RegressorMixin, BaseEstimator):
         C = self._centres_s / self.length_scale_
         return -0.5 * ((Z[:, None, :] - C[None]) ** 2).sum(axis=2)
 
+    def _far_log_activations(self, X: np.ndarray) -> np.ndarray:
+        """Limit of the log-activations of points whose activations all underflow.
+
+        The activations then fall off without bound relative to the nearest
+        centre's (in length-scale units), so the nearest local model takes
+        the whole weight: 0 for it, ``-inf`` for the others. Distances are
+        compared after dividing each point and the centres by a power of two,
+        which is exact and cannot overflow.
+        """
+        mean, std = self._x_scale.mean, self._x_scale.std
+        C = self._centres_s * std + mean                  # centres in the data's units
+        std = std * self.length_scale_
+        top = np.maximum(np.abs(X).max(axis=1), np.abs(C).max(initial=1.0))
+        e = np.where(top > 1.0, np.frexp(top)[1], 0)[:, None]
+        diff = (np.ldexp(X, -e)[:, None, :] - np.ldexp(C[None], -e[:, :, None])) / std
+        q = np.sum(diff * diff, axis=2)
+        out = np.full(q.shape, -np.inf)
+        out[np.arange(q.shape[0]), np.argmin(q, axis=1)] = 0.0
+        return out
+
     def predict(self, X: Any) -> np.ndarray:
         """Activation-weighted average of the ``n_nearest`` most activated local GP means.
 
@@ -272,7 +295,11 @@ class LGPR(RegressorMixin, BaseEstimator):
         ndarray of shape (n*,) or (n*, m)
         """
         X = self._checked(X)
-        log_w = self._log_activations(X)
+        with np.errstate(over="ignore", invalid="ignore"):
+            log_w = self._log_activations(X)
+        lost = ~np.isfinite(log_w.max(axis=1))
+        if np.any(lost):   # every activation underflows: far outside the data
+            log_w[lost] = self._far_log_activations(X[lost])
         K = log_w.shape[1]
         M = min(int(self.n_nearest), K)
         near = np.argsort(-log_w, axis=1, kind="stable")[:, :M]          # (n*, M)
@@ -292,4 +319,16 @@ class LGPR(RegressorMixin, BaseEstimator):
                 pred[:, j] = se_ard(Xs[rows], Xk, np.exp(th[:p]), float(np.exp(th[p]))) @ alphas[j]
             out[rows] += w[rows, slot][:, None] * (pred + mean_k)
         out = out * self._y_scale.std + self._y_scale.mean
+        check_finite_result(out, "X", X)
         return out[:, 0] if self._single else out
+
+    # ------------------------------------------------------------ persistence
+    _fitted_attribute = "centres_"
+
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        return lgpr_state(self)
+
+    @classmethod
+    def _from_state(cls, state: Any) -> "LGPR":
+        """Rebuild from saved arrays (checks: :mod:`lfdtext.gp._state`)."""
+        return lgpr_from_state(cls, state)

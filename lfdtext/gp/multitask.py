@@ -9,11 +9,13 @@ import numpy as np
 from scipy.linalg import cholesky, eigh
 
 from lfdtext._threads import blas_thread_count, single_blas_thread
-from lfdtext.base import BaseEstimator, check_is_fitted, check_n_features, RegressorMixin
+from lfdtext.base import (BaseEstimator, RegressorMixin, SaveLoadMixin, check_is_fitted,
+                          check_n_features)
 from lfdtext.gaussian import LOG_2PI as _LOG_2PI
 from lfdtext.kernels import se_ard, se_ard_log_length_scale_grad
 from lfdtext.validation import check_array, check_int, check_random_state
 from lfdtext.gp._band import apply_q, band_cholesky, band_reduction_available, band_solve, reduce_to_band
+from lfdtext.gp._state import multitask_from_state, multitask_state
 from lfdtext.gp._common import (
     _check_bounds,
     _check_training_data,
@@ -22,6 +24,7 @@ from lfdtext.gp._common import (
     _initial_length_scale,
     _map_blocks,
     _minimise,
+    _restart_starts,
     _potrf,
     _positive_vector,
     _Standardiser,
@@ -313,7 +316,7 @@ def multitask_neg_log_marginal_likelihood(theta: np.ndarray, X: np.ndarray,
     return value, grad
 
 
-class MultiTaskGP(RegressorMixin, BaseEstimator):
+class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
     """Multi-task GP regression (intrinsic coregionalisation model, eqs. 12-15).
 
     Parameters
@@ -331,7 +334,9 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
     optimize : bool, default True
         Learn all hyperparameters by maximising the log marginal likelihood.
     n_restarts : int, default 1
-        Extra optimiser runs from randomly perturbed length scales and noises.
+        Extra optimiser runs, each from length scales and noises drawn
+        log-uniformly inside their bounds (the task covariance starts from its
+        initial value); the best run is kept.
     max_iter : int, default 300
     normalize : bool, default True
         Standardise inputs and outputs column-wise.
@@ -455,12 +460,9 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
             lo = np.array([-np.inf if b[0] is None else b[0] for b in bounds])
             hi = np.array([np.inf if b[1] is None else b[1] for b in bounds])
             theta0 = np.clip(theta0, lo, hi)
-            starts = [theta0]
-            for _ in range(n_restarts):
-                t = theta0.copy()
-                t[:p] += rng.normal(0.0, 1.0, p)
-                t[p + n_tri:] += rng.normal(0.0, 1.0, m)
-                starts.append(np.clip(t, lo, hi))
+            # length scales and noises drawn log-uniformly in their bounds; the
+            # Cholesky factor of K^f (unbounded) starts from its initial value
+            starts = _restart_starts(theta0, lo, hi, n_restarts, rng)
             with single_blas_thread():  # many small factorisations: one thread is faster
                 theta, _ = _minimise(multitask_neg_log_marginal_likelihood, starts, bounds,
                                      max_iter, (Xs, Ys))
@@ -600,3 +602,14 @@ class MultiTaskGP(RegressorMixin, BaseEstimator):
                 quad = Q.T @ self._A2
         var = np.maximum(np.diag(self.task_covariance_)[None, :] - quad, 0.0)
         return mean, np.sqrt(var) * self._y_scale.std
+
+    # ------------------------------------------------------------ persistence
+    _fitted_attribute = "task_covariance_"
+
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        return multitask_state(self)
+
+    @classmethod
+    def _from_state(cls, state: Any) -> "MultiTaskGP":
+        """Rebuild from saved arrays (checks: :mod:`lfdtext.gp._state`)."""
+        return multitask_from_state(cls, state)

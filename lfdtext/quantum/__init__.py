@@ -55,7 +55,12 @@ closed-form for a diagonal-plus-rank-one matrix (Sherman-Morrison), in
 :func:`numpy.linalg.eigh` path (``method="eigh"``) is the reference and is
 also used for ``gamma < 0``; without numba it also serves at most 8 rows and
 :meth:`QGMR.predict_one` asks LAPACK (``dsyevr``) for the few eigenpairs that
-carry weight.
+carry weight. numba comes with the extra ``fast`` (``pip install
+"lfdtext[fast]"``). On the letter G (8 components, 2,600 points, one BLAS
+thread) a fit took 0.08 s with it and 0.46 s without, predicting 10^4 points
+13 ms against 134-147 ms and one point 0.12-0.15 ms against 0.22-0.26 ms;
+loading the compiled kernel from numba's cache costs about 1.4 s once per
+process (compiling it, the first time, about 10 s).
 
 Models
 ------

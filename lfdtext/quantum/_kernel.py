@@ -50,6 +50,12 @@ in the same order, whether it is computed in a vector lane or alone, in a
 full block or in the last, partial one: a row gives the same bits alone as
 in any batch, at any position.
 
+``_rows`` is the loop over rows and its three queues; each step is a
+function of its own (``_extremes``, ``_contour_route``, ``_run_candidates``,
+``_run_contour``, ``_secular_row`` with ``_sort_row``, ``_top_row`` and
+``_interior_root``, ...), compiled by :func:`_compile` into the same
+machine code for every row.
+
 ``kernel()`` returns the compiled function or ``None`` when numba is not
 installed (the caller then uses the numpy paths of ``_secular``). The
 compiled code is cached on disk where numba finds a writable cache directory
@@ -347,11 +353,436 @@ def _bounds_py(d2, gamma, k):  # pragma: no cover - compiled
     return lo, hi
 
 
-# the names the compiled functions call; _compile rebinds them
+def _extremes_py(s, r, k):  # pragma: no cover - compiled
+    """The largest, second largest and smallest entry of row ``r`` of ``s``
+    (in any order: without branches, as the order is random, and in two
+    independent chains; max and min are exact, so the order of the updates
+    is free)."""
+    top = s[r, 0]
+    sec = -math.inf
+    low = top
+    top2 = -math.inf
+    sec2 = -math.inf
+    low2 = math.inf
+    for i in range(1, k - 1, 2):
+        v = s[r, i]
+        sec = max(sec, min(top, v))
+        top = max(top, v)
+        low = min(low, v)
+        v = s[r, i + 1]
+        sec2 = max(sec2, min(top2, v))
+        top2 = max(top2, v)
+        low2 = min(low2, v)
+    if k % 2 == 0:
+        v = s[r, k - 1]
+        sec = max(sec, min(top, v))
+        top = max(top, v)
+        low = min(low, v)
+    return max(top, top2), max(max(sec, sec2), min(top, top2)), min(low, low2)
+
+
+def _contour_route_py(s, r, k, top, low, delta, upper):  # pragma: no cover - compiled
+    """Whether row ``r`` (top pole ``top``, lowest ``low``) goes to the
+    rational approximation: several eigenvalues that may weigh more than
+    ``e^-37`` for a top root ``delta`` (poles above ``top + delta - 37``) and
+    no pole more than ``_CONTOUR_WINDOW`` nats below ``upper``, a bound on
+    the top root."""
+    n_near = 0
+    cut = top + (delta - _NEGLIGIBLE)
+    for i in range(k):
+        n_near += s[r, i] >= cut
+    return ((n_near >= _CONTOUR_MIN or (n_near == 2 and k <= _CONTOUR_SMALL_K))
+            and low - top >= upper - _CONTOUR_WINDOW)
+
+
+def _buffers_py(n, k):  # pragma: no cover - compiled
+    """The three queues of :func:`_rows` and their work arrays, as views of a
+    few buffers (few allocations and no reshapes: this matters for a single
+    row). Returns the tuples ``cand`` (queue 1, the candidates for the
+    rational approximation: their rows, top, lowest and second largest
+    poles, bracket, coarse top root, its upper bound and state, and poles
+    relative to the top one), ``rat`` (queue 2, the rows confirmed for it, up
+    to ``2 nlanes - 1`` at a time: rows, top poles, shifts and poles relative
+    to the shift), ``work`` (the work arrays of the lockstep blocks), ``sec``
+    (queue 3, the rows for the secular roots, up to ``nlanes + 1`` at a time:
+    rows, top poles, second largest relative to it, coarse top root and
+    bracket) and ``row`` (one row's sorted poles and their order, and the
+    work arrays of its roots)."""
+    nm = _ZR.shape[0]
+    nlanes = max(1, min(n, _LANES))   # any width gives the same results
+    ints = np.empty(k + 4 * nlanes + 1, np.int64)
+    vec = np.empty((4, k))
+    F = np.empty((12 + 2 * k + 2 * nm, nlanes))
+    UU = np.empty((2 * nm, k, nlanes))
+    R = np.empty((2 + k, 2 * nlanes))
+    Q = np.empty((5, nlanes + 1))
+    cand = (ints[k:k + nlanes], F[0], F[1], F[2], F[3], F[4], F[5], F[6], F[7],
+            F[12:12 + k])
+    rat = (ints[k + nlanes:k + 3 * nlanes], R[0], R[1], R[2:])
+    work = (F[9], F[10], F[11], UU[:nm], UU[nm:], F[12 + 2 * k:12 + 2 * k + nm],
+            F[12 + 2 * k + nm:], F[12 + k:12 + 2 * k], F[8])
+    sec = (ints[k + 3 * nlanes:], Q[0], Q[1], Q[2], Q[3], Q[4])
+    row = (ints[:k], vec[0], vec[1], vec[2], vec[3])
+    return nlanes, cand, rat, work, sec, row
+
+
+def _push_candidate_py(cand, n1, s, r, k, top, low, d2, lo, hi):  # pragma: no cover - compiled
+    """Append row ``r`` to queue 1, its coarse top root to start from ``hi``
+    (from above: the model's root is then proven close)."""
+    c_row, c_top, c_low, c_d2, c_lo, c_hi, c_delta, _, _, c_pole = cand
+    c_row[n1] = r
+    c_top[n1] = top
+    c_low[n1] = low
+    c_d2[n1] = d2
+    c_lo[n1] = lo
+    c_hi[n1] = hi
+    c_delta[n1] = hi
+    for i in range(k):
+        c_pole[i, n1] = s[r, i] - top
+
+
+def _push_secular_py(sec, n3, r, top, d2, delta, lo, hi):  # pragma: no cover - compiled
+    """Append row ``r`` to queue 3."""
+    q_row, q_top, q_d2, q_delta, q_lo, q_hi = sec
+    q_row[n3] = r
+    q_top[n3] = top
+    q_d2[n3] = d2
+    q_delta[n3] = delta
+    q_lo[n3] = lo
+    q_hi[n3] = hi
+
+
+def _run_candidates_py(n1, cand, rat, n2, sec, n3, work, s, k, gamma
+                       ):  # pragma: no cover - compiled
+    """Queue 1: the coarse top roots of its ``n1`` rows in lockstep, then each
+    row to queue 2 (the rational approximation confirmed) or queue 3.
+    Returns the new lengths of queues 2 and 3."""
+    c_row, c_top, c_low, c_d2, c_lo, c_hi, c_delta, c_upper, c_state, c_pole = cand
+    r_row, r_top, r_shift, r_pole = rat
+    L0, L1, L2 = work[0], work[1], work[2]
+    _top_block(n1, c_pole, k, gamma, c_d2, c_delta, c_lo, c_hi, c_upper, c_state,
+               L0, L1, L2, _SLACK, _COARSE)
+    for j in range(n1):
+        rj = c_row[j]
+        top = c_top[j]
+        if c_state[j] != 2.0 and _contour_route(s, rj, k, top, c_low[j], c_delta[j],
+                                                c_upper[j]):
+            r_row[n2] = rj
+            r_top[n2] = top
+            r_shift[n2] = c_upper[j]
+            for i in range(k):
+                r_pole[i, n2] = c_pole[i, j] - c_upper[j]
+            n2 += 1
+        else:
+            _push_secular(sec, n3, rj, top, c_d2[j], c_delta[j], c_lo[j], c_hi[j])
+            n3 += 1
+    return n2, n3
+
+
+def _run_contour_py(n2, nlanes, rat, work, k, gamma, resp, log_tr, status
+                    ):  # pragma: no cover - compiled
+    """Queue 2: the rational approximation for up to ``nlanes`` of its ``n2``
+    rows in lockstep; the rest waits for the next block. Returns the new
+    length of the queue."""
+    r_row, r_top, r_shift, r_pole = rat
+    L0, L1, UR, UI, H0, H1, r_diag, r_trace = (work[0], work[1], work[3], work[4],
+                                               work[5], work[6], work[7], work[8])
+    nl = min(n2, nlanes)
+    if nl > 1:
+        _contour(nl, r_pole, k, gamma, _ZR, _ZI, _WR, _WI, UR, UI, H0, H1, L0, L1,
+                 r_diag, r_trace)
+    else:
+        _contour_single(r_pole, k, gamma, _ZR, _ZI, _WR, _WI, UR, UI, H0, H1, r_diag,
+                        r_trace)
+    for j in range(nl):
+        rj = r_row[j]
+        trace = r_trace[j]
+        inv_tr = 1.0 / trace
+        for i in range(k):
+            resp[rj, i] = r_diag[i, j] * inv_tr
+        log_tr[rj] = r_top[j] + (r_shift[j] - gamma) + math.log(trace)
+        if not math.isfinite(log_tr[rj]):   # the trace sums every entry
+            status[rj] = 1
+    for j in range(nl, n2):
+        r_row[j - nl] = r_row[j]
+        r_top[j - nl] = r_top[j]
+        r_shift[j - nl] = r_shift[j]
+        for i in range(k):
+            r_pole[i, j - nl] = r_pole[i, j]
+    return n2 - nl
+
+
+def _sort_row_py(s, r, k, p, order):  # pragma: no cover - compiled
+    """The poles of row ``r`` sorted into ``p`` and their columns into
+    ``order`` (insertion sort of the indices: K is small), then exactly tied
+    poles pushed apart (top pole fixed)."""
+    for i in range(k):
+        v = s[r, i]
+        j = i - 1
+        while j >= 0 and p[j] > v:
+            p[j + 1] = p[j]
+            order[j + 1] = order[j]
+            j -= 1
+        p[j + 1] = v
+        order[j + 1] = i
+    for j in range(k - 2, -1, -1):
+        lim = p[j + 1] - _MIN_GAP * max(1.0, abs(p[j + 1]))
+        if p[j] > lim:
+            p[j] = lim
+
+
+def _top_row_py(p, k, top, delta, lo, hi, d2, gamma, t):  # pragma: no cover - compiled
+    """The top root of one row to round-off, from ``delta`` in ``(lo, hi)``.
+
+    The iteration of :func:`_top_lanes` for the sorted poles ``p`` (top
+    ``top``, second largest at ``d2`` relative to it), stopped at round-off
+    only. Returns the root, the sum ``S2`` of the squares of the terms
+    ``t = 1 / (delta - (p - top))`` left in ``t`` by its last evaluation,
+    and whether it converged.
+    """
+    eps4 = 4.0 * _EPS
+    S2 = 0.0
+    for it in range(_MAX_ITER):
+        f1 = 0.0
+        S2 = 0.0
+        for i in range(k):
+            ti = 1.0 / (delta - (p[i] - top))
+            t[i] = ti
+            f1 += ti
+            S2 += ti * ti
+        g = gamma * f1
+        if g == 1.0:
+            return delta, S2, True
+        if g > 1.0:
+            lo = delta
+        else:
+            hi = delta
+        inv = 1.0 / delta
+        w2 = delta - d2
+        dpsi = gamma * (S2 - inv * inv)
+        A = 1.0 - g + gamma * inv + dpsi * w2
+        B = A * d2 + gamma + dpsi * w2 * w2
+        C = gamma * d2
+        disc = math.sqrt(max(B * B - 4.0 * A * C, 0.0))
+        if B >= 0.0:
+            new = (B + disc) / (2.0 * A)
+        else:
+            new = 2.0 * C / (B - disc)
+        step = abs(new - delta)
+        if step <= (eps4 if it < _STALL else 64.0 * _EPS) * delta:
+            return delta, S2, True
+        if not (new > lo and new < hi):
+            new = delta + g * (g - 1.0) / (gamma * S2) if g > 1.0 else 0.5 * (lo + hi)
+            if not (new > lo and new < hi):
+                new = 0.5 * (lo + hi)
+        delta = new
+    return delta, S2, False
+
+
+def _gap_sums_py(p, j, k, org, x, t):  # pragma: no cover - compiled
+    """The terms ``t_i = 1 / ((p_i - org) - x)`` of the secular function (into
+    ``t``) and the sums of the terms and of their squares over the poles
+    below and above the gap ``(p[j], p[j + 1])``."""
+    f1 = 0.0
+    f2 = 0.0
+    d1 = 0.0
+    e2 = 0.0
+    for i in range(j + 1):
+        ti = 1.0 / ((p[i] - org) - x)
+        t[i] = ti
+        f1 += ti
+        d1 += ti * ti
+    for i in range(j + 1, k):
+        ti = 1.0 / ((p[i] - org) - x)
+        t[i] = ti
+        f2 += ti
+        e2 += ti * ti
+    return f1, f2, d1, e2
+
+
+def _gap_model_py(a, b, org, sg, y, psi1, psi2, dpsi1, dpsi2
+                  ):  # pragma: no cover - compiled
+    """Root ``y`` (distance from the origin ``org``, an end of the gap
+    ``(a, b)``; ``sg`` +1 from ``a``, -1 from ``b``) of the model of
+    ``dlaed4``: the poles on each side of the root lumped at that end of the
+    gap (value ``psi`` and slope ``dpsi`` of each side matched at ``y``).
+    Returns -1 where the model has no root."""
+    gap = b - a
+    x = sg * y
+    u = (a - org) - x             # signed distances to the gap's ends
+    w = (b - org) - x
+    c = 1.0 + (psi1 - dpsi1 * u) + (psi2 - dpsi2 * w)
+    b1 = dpsi1 * u * u
+    b2 = dpsi2 * w * w
+    if sg > 0.0:
+        cc = c
+        bb1 = b1
+        bb2 = b2
+    else:
+        cc = -c
+        bb1 = b2
+        bb2 = b1
+    Bq = cc * gap + bb1 + bb2
+    Cq = bb1 * gap
+    disc = math.sqrt(max(Bq * Bq - 4.0 * cc * Cq, 0.0))
+    if Bq >= 0.0:
+        return 2.0 * Cq / (Bq + disc)
+    if cc != 0.0:
+        return (Bq - disc) / (2.0 * cc)
+    return -1.0
+
+
+def _interior_root_py(p, j, k, top, delta, gamma, t, tmid):  # pragma: no cover - compiled
+    """The root in the gap ``(p[j], p[j + 1])`` of one row's sorted poles
+    (top pole ``top``, top root ``delta`` relative to it).
+
+    The secular function at the middle of the gap tells which end is the
+    nearer pole (the origin); the root is then iterated in the frame of the
+    origin, ``x = sg * y`` with ``y`` in ``(0, gap)``, by :func:`_gap_model`
+    in a bracket with bisection as a fallback, stopped when the step is
+    below the accuracy its weight needs. Leaves the terms of the secular
+    function at the root in ``t`` and returns ``(weight, state)``: state 0
+    for a root proven to weigh less than ``e^-37`` (left out), 1 converged,
+    2 not converged.
+    """
+    eps4 = 4.0 * _EPS
+    a = p[j]
+    b = p[j + 1]
+    half = 0.5 * (b - a)
+    mid = a + half
+    # the secular function at the middle of the gap: which end is nearer
+    f1, f2, d1, e2 = _gap_sums(p, j, k, mid, 0.0, tmid)
+    f = 1.0 + gamma * (f1 + f2)
+    upper = f < 0.0               # root in the upper half: origin b
+    if not upper and mid - top < delta - _NEGLIGIBLE:
+        return 0.0, 0             # root below the middle: weight < e^-37
+    org = b if upper else a
+    sg = -1.0 if upper else 1.0
+    gap = b - a
+    y = half
+    # a root of weight w needs relative accuracy 1e-17 / (w (y + 2)) only,
+    # and w is at most exp(b - top - delta)
+    tol_w = math.exp(min(_LOG_1E17 - (b - top - delta), 0.0))
+    blo = 0.0                     # bracket on y
+    bhi = gap
+    for i in range(k):
+        t[i] = tmid[i]
+    conv = False
+    for it in range(_MAX_ITER):
+        if it:
+            f1, f2, d1, e2 = _gap_sums(p, j, k, org, sg * y, t)
+            f = 1.0 + gamma * f1 + gamma * f2
+            # f increases with x: in the y frame it increases iff sg > 0
+            if (f < 0.0) == (sg > 0.0):
+                blo = y
+            else:
+                bhi = y
+            if f == 0.0:
+                conv = True
+                break
+            # weight proven below e^-37 (root below a + bhi or b - blo): drop it
+            if (a + bhi if sg > 0.0 else b - blo) - top < delta - _NEGLIGIBLE:
+                return 0.0, 0
+        new = _gap_model(a, b, org, sg, y, gamma * f1, gamma * f2, gamma * d1, gamma * e2)
+        # converged (tested before the bracket: the model may land one ulp
+        # outside it), or the bracket is at round-off
+        step = abs(new - y)
+        if it and (step <= (eps4 if it < _STALL else 64.0 * _EPS) * y
+                   or (step <= 0.01 * y and step * (y + 2.0) <= tol_w * y)):
+            conv = True
+            break
+        if bhi - blo <= eps4 * bhi:
+            conv = True
+            break
+        if not (new > blo and new < bhi):
+            new = 0.5 * (blo + bhi)
+        y = new
+    return math.exp((org - top) + sg * y - delta), 1 if conv else 2
+
+
+def _secular_row_py(rq, top, d2, delta, lo, hi, row, s, k, gamma, resp, log_tr, status
+                    ):  # pragma: no cover - compiled
+    """Responsibilities of row ``rq`` by the secular roots: on the sorted
+    poles, the top root to round-off (from the coarse one, if computed),
+    then the interior roots from the top gap down while they carry weight,
+    each eigenvector from the last evaluation of the secular function."""
+    order, p, t, tmid, acc = row
+    _sort_row(s, rq, k, p, order)
+    if p[k - 2] - top != d2:          # a tie pushed apart: new bounds
+        d2 = p[k - 2] - top
+        lo, hi = _bounds(d2, gamma, k)
+        if not (delta > lo and delta < hi):
+            delta = hi if d2 >= -gamma else lo
+    delta, S2, ok = _top_row(p, k, top, delta, lo, hi, d2, gamma, t)
+    if not ok:
+        status[rq] = 1
+    for i in range(k):
+        ti = t[i]
+        acc[i] = ti * ti / S2
+    trace = 1.0
+    for j in range(k - 2, -1, -1):
+        if p[j + 1] - top < delta - _NEGLIGIBLE:
+            break
+        wgt, state = _interior_root(p, j, k, top, delta, gamma, t, tmid)
+        if state == 0:
+            continue
+        if state == 2:
+            status[rq] = 1
+        S2 = 0.0
+        for i in range(k):
+            S2 += t[i] * t[i]
+        cst = wgt / S2
+        for i in range(k):
+            ti = t[i]
+            acc[i] += cst * ti * ti
+        trace += wgt
+    inv_tr = 1.0 / trace
+    tot = 0.0
+    for i in range(k):
+        v = acc[i] * inv_tr
+        resp[rq, order[i]] = v
+        tot += v
+    log_tr[rq] = top + (delta - gamma) + math.log(trace)
+    if not math.isfinite(log_tr[rq] + tot):
+        status[rq] = 1
+
+
+def _run_secular_py(n3, sec, row, s, k, gamma, resp, log_tr, status
+                    ):  # pragma: no cover - compiled
+    """Queue 3: the secular roots of each of its ``n3`` rows, one by one."""
+    q_row, q_top, q_d2, q_delta, q_lo, q_hi = sec
+    for j in range(n3):
+        _secular_row(q_row[j], q_top[j], q_d2[j], q_delta[j], q_lo[j], q_hi[j], row, s, k,
+                     gamma, resp, log_tr, status)
+
+
+# the names _rows and its stages call (resolved as globals when compiled);
+# _compile rebinds them to the compiled stages
 _contour = _contour_lanes
 _contour_single = _contour_one
 _bounds = _bounds_py
 _top_block = _top_lanes
+_extremes = _extremes_py
+_contour_route = _contour_route_py
+_buffers = _buffers_py
+_push_candidate = _push_candidate_py
+_push_secular = _push_secular_py
+_run_candidates = _run_candidates_py
+_run_contour = _run_contour_py
+_sort_row = _sort_row_py
+_top_row = _top_row_py
+_gap_sums = _gap_sums_py
+_gap_model = _gap_model_py
+_interior_root = _interior_root_py
+_secular_row = _secular_row_py
+_run_secular = _run_secular_py
+_STAGES = {name: globals()[name] for name in (
+    "_contour", "_contour_single", "_bounds", "_top_block", "_extremes", "_contour_route",
+    "_buffers", "_push_candidate", "_push_secular", "_run_candidates", "_run_contour",
+    "_sort_row", "_top_row", "_gap_sums", "_gap_model", "_interior_root", "_secular_row",
+    "_run_secular",
+)}
+_INLINED = ("_contour", "_contour_single", "_bounds", "_top_block", "_buffers")
 
 
 def _rows(s, gamma, resp, log_tr, status):  # pragma: no cover - compiled
@@ -368,56 +799,7 @@ def _rows(s, gamma, resp, log_tr, status):  # pragma: no cover - compiled
     one, at once). The last blocks are run when the rows run out.
     """
     n, k = s.shape
-    nm = _ZR.shape[0]
-    nlanes = max(1, min(n, _LANES))   # any width gives the same results
-    eps4 = 4.0 * _EPS
-    # the work arrays, as views of a few buffers (few allocations and no
-    # reshapes: this matters for a single row)
-    ints = np.empty(k + 4 * nlanes + 1, np.int64)
-    order = ints[:k]
-    c_row = ints[k:k + nlanes]                       # queue 1: the candidates
-    r_row = ints[k + nlanes:k + 3 * nlanes]          # queue 2: the rational approximation
-    q_row = ints[k + 3 * nlanes:]                    # queue 3: the secular roots
-    vec = np.empty((4, k))
-    p = vec[0]
-    t = vec[1]
-    tmid = vec[2]
-    acc = vec[3]
-    # rows of nlanes: queue 1 (the candidates, their poles relative to the top
-    # one and top roots), then the work arrays of queue 2
-    F = np.empty((12 + 2 * k + 2 * nm, nlanes))
-    c_top = F[0]
-    c_low = F[1]
-    c_d2 = F[2]
-    c_lo = F[3]
-    c_hi = F[4]
-    c_delta = F[5]
-    c_upper = F[6]
-    c_state = F[7]
-    r_trace = F[8]
-    L0 = F[9]
-    L1 = F[10]
-    L2 = F[11]
-    c_pole = F[12:12 + k]
-    r_diag = F[12 + k:12 + 2 * k]
-    H0 = F[12 + 2 * k:12 + 2 * k + nm]
-    H1 = F[12 + 2 * k + nm:]
-    UU = np.empty((2 * nm, k, nlanes))
-    UR = UU[:nm]
-    UI = UU[nm:]
-    # queue 2: the rows for the rational approximation (up to 2 nlanes - 1 at
-    # a time) and their poles relative to the shift
-    R = np.empty((2 + k, 2 * nlanes))
-    r_top = R[0]
-    r_shift = R[1]
-    r_pole = R[2:]
-    # queue 3: the rows for the secular roots (up to nlanes + 1 at a time)
-    Q = np.empty((5, nlanes + 1))
-    q_top = Q[0]
-    q_d2 = Q[1]
-    q_delta = Q[2]
-    q_lo = Q[3]
-    q_hi = Q[4]
+    nlanes, cand, rat, work, sec, row = _buffers(n, k)
     n1 = 0
     n2 = 0
     n3 = 0
@@ -428,337 +810,30 @@ def _rows(s, gamma, resp, log_tr, status):  # pragma: no cover - compiled
                 resp[r, 0] = 1.0
                 log_tr[r] = s[r, 0]
                 continue
-            # ---- the largest, second largest and smallest pole (any order)
-            # (without branches, as the order is random, and in two independent
-            # chains; max and min are exact, so the order of the updates is free)
-            top = s[r, 0]
-            sec = -math.inf
-            low = top
-            top2 = -math.inf
-            sec2 = -math.inf
-            low2 = math.inf
-            for i in range(1, k - 1, 2):
-                v = s[r, i]
-                sec = max(sec, min(top, v))
-                top = max(top, v)
-                low = min(low, v)
-                v = s[r, i + 1]
-                sec2 = max(sec2, min(top2, v))
-                top2 = max(top2, v)
-                low2 = min(low2, v)
-            if k % 2 == 0:
-                v = s[r, k - 1]
-                sec = max(sec, min(top, v))
-                top = max(top, v)
-                low = min(low, v)
-            sec = max(max(sec, sec2), min(top, top2))
-            top = max(top, top2)
-            low = min(low, low2)
-            # ---- top root, coarsely: delta = lambda - top in (0, gamma K]
-            d2 = sec - top
+            top, second, low = _extremes(s, r, k)
+            # bounds on the top root, delta = lambda - top in (0, gamma K]
+            d2 = second - top
             lo, hi = _bounds(d2, gamma, k)
-            # with another pole within gamma of the top (overlapping components)
-            # the root lies nearer the upper bound: start there
-            delta = hi if d2 >= -gamma else lo
-            # ---- the path: several eigenvalues that carry weight and no pole far
-            # below: the rational approximation of exp over the resolvent (its
-            # cost does not depend on them; its shift need only be an upper bound
-            # close to the top eigenvalue), in the poles' own order. Decided from
-            # a coarse top root (queue 1), unless the lower bound already rules
-            # it out.
-            n_near = 0
-            cut = top + (lo - _NEGLIGIBLE)
-            for i in range(k):
-                n_near += s[r, i] >= cut
-            if ((n_near >= _CONTOUR_MIN or (n_near == 2 and k <= _CONTOUR_SMALL_K))
-                    and low - top >= lo - _CONTOUR_WINDOW):
-                c_row[n1] = r
-                c_top[n1] = top
-                c_low[n1] = low
-                c_d2[n1] = d2
-                c_lo[n1] = lo
-                c_hi[n1] = hi
-                c_delta[n1] = hi    # from above: the model's root is then proven close
-                for i in range(k):
-                    c_pole[i, n1] = s[r, i] - top
+            # the rational approximation of exp over the resolvent where
+            # several eigenvalues carry weight and no pole is far below (its
+            # cost does not depend on them; its shift need only be an upper
+            # bound close to the top eigenvalue), in the poles' own order:
+            # decided from a coarse top root (queue 1), unless the lower bound
+            # already rules it out
+            if _contour_route(s, r, k, top, low, lo, lo):
+                _push_candidate(cand, n1, s, r, k, top, low, d2, lo, hi)
                 n1 += 1
             else:
-                q_row[n3] = r
-                q_top[n3] = top
-                q_d2[n3] = d2
-                q_delta[n3] = delta
-                q_lo[n3] = lo
-                q_hi[n3] = hi
+                # with another pole within gamma of the top (overlapping
+                # components) the root lies nearer the upper bound: start there
+                _push_secular(sec, n3, r, top, d2, hi if d2 >= -gamma else lo, lo, hi)
                 n3 += 1
-        # ---- queue 1: the coarse top roots, then the path of each row
         if n1 == nlanes or (r == n and n1 > 0):
-            _top_block(n1, c_pole, k, gamma, c_d2, c_delta, c_lo, c_hi, c_upper, c_state,
-                       L0, L1, L2, _SLACK, _COARSE)
-            for j in range(n1):
-                rj = c_row[j]
-                top = c_top[j]
-                n_near = 0
-                cut = top + (c_delta[j] - _NEGLIGIBLE)
-                for i in range(k):
-                    n_near += s[rj, i] >= cut
-                if (c_state[j] != 2.0
-                        and (n_near >= _CONTOUR_MIN or (n_near == 2 and k <= _CONTOUR_SMALL_K))
-                        and c_low[j] - top >= c_upper[j] - _CONTOUR_WINDOW):
-                    r_row[n2] = rj
-                    r_top[n2] = top
-                    r_shift[n2] = c_upper[j]
-                    for i in range(k):
-                        r_pole[i, n2] = c_pole[i, j] - c_upper[j]
-                    n2 += 1
-                else:
-                    q_row[n3] = rj
-                    q_top[n3] = top
-                    q_d2[n3] = c_d2[j]
-                    q_delta[n3] = c_delta[j]
-                    q_lo[n3] = c_lo[j]
-                    q_hi[n3] = c_hi[j]
-                    n3 += 1
+            n2, n3 = _run_candidates(n1, cand, rat, n2, sec, n3, work, s, k, gamma)
             n1 = 0
-        # ---- queue 2: the rational approximation, _LANES rows at a time
         while n2 >= nlanes or (r == n and n2 > 0):
-            nl = min(n2, nlanes)
-            if nl > 1:
-                _contour(nl, r_pole, k, gamma, _ZR, _ZI, _WR, _WI, UR, UI, H0, H1, L0, L1,
-                         r_diag, r_trace)
-            else:
-                _contour_single(r_pole, k, gamma, _ZR, _ZI, _WR, _WI, UR, UI, H0, H1, r_diag,
-                                r_trace)
-            for j in range(nl):
-                rj = r_row[j]
-                trace = r_trace[j]
-                inv_tr = 1.0 / trace
-                for i in range(k):
-                    resp[rj, i] = r_diag[i, j] * inv_tr
-                log_tr[rj] = r_top[j] + (r_shift[j] - gamma) + math.log(trace)
-                if not math.isfinite(log_tr[rj]):   # the trace sums every entry
-                    status[rj] = 1
-            for j in range(nl, n2):               # the rest waits for the next block
-                r_row[j - nl] = r_row[j]
-                r_top[j - nl] = r_top[j]
-                r_shift[j - nl] = r_shift[j]
-                for i in range(k):
-                    r_pole[i, j - nl] = r_pole[i, j]
-            n2 -= nl
-        # ---- queue 3: the secular roots
-        for jq in range(n3):
-            rq = q_row[jq]
-            top = q_top[jq]
-            d2 = q_d2[jq]
-            delta = q_delta[jq]
-            lo = q_lo[jq]
-            hi = q_hi[jq]
-            # ---- otherwise the roots, on the sorted poles (insertion sort of the
-            # indices: K is small)
-            for i in range(k):
-                v = s[rq, i]
-                j = i - 1
-                while j >= 0 and p[j] > v:
-                    p[j + 1] = p[j]
-                    order[j + 1] = order[j]
-                    j -= 1
-                p[j + 1] = v
-                order[j + 1] = i
-            # ---- push exactly tied poles apart (top pole fixed)
-            for j in range(k - 2, -1, -1):
-                lim = p[j + 1] - _MIN_GAP * max(1.0, abs(p[j + 1]))
-                if p[j] > lim:
-                    p[j] = lim
-            # ---- the top root to round-off (from the coarse one, if computed)
-            if p[k - 2] - top != d2:          # a tie pushed apart: new bounds
-                d2 = p[k - 2] - top
-                lo, hi = _bounds(d2, gamma, k)
-                if not (delta > lo and delta < hi):
-                    delta = hi if d2 >= -gamma else lo
-            # (the iteration of _top_lanes for this row, stopped at round-off
-            # only; written out: a call would count references to its arrays
-            # at every row)
-            state = 2
-            S2 = 0.0
-            for it in range(_MAX_ITER):
-                f1 = 0.0
-                S2 = 0.0
-                for i in range(k):
-                    ti = 1.0 / (delta - (p[i] - top))
-                    t[i] = ti
-                    f1 += ti
-                    S2 += ti * ti
-                g = gamma * f1
-                if g == 1.0:
-                    state = 0
-                    break
-                if g > 1.0:
-                    lo = delta
-                else:
-                    hi = delta
-                inv = 1.0 / delta
-                w2 = delta - d2
-                dpsi = gamma * (S2 - inv * inv)
-                A = 1.0 - g + gamma * inv + dpsi * w2
-                B = A * d2 + gamma + dpsi * w2 * w2
-                C = gamma * d2
-                disc = math.sqrt(max(B * B - 4.0 * A * C, 0.0))
-                if B >= 0.0:
-                    new = (B + disc) / (2.0 * A)
-                else:
-                    new = 2.0 * C / (B - disc)
-                step = abs(new - delta)
-                if step <= (eps4 if it < _STALL else 64.0 * _EPS) * delta:
-                    state = 0
-                    break
-                if not (new > lo and new < hi):
-                    new = delta + g * (g - 1.0) / (gamma * S2) if g > 1.0 else 0.5 * (lo + hi)
-                    if not (new > lo and new < hi):
-                        new = 0.5 * (lo + hi)
-                delta = new
-            if state != 0:
-                status[rq] = 1
-            for i in range(k):
-                ti = t[i]
-                acc[i] = ti * ti / S2
-            trace = 1.0
-            # ---- interior roots, from the top gap down, while they carry weight
-            for j in range(k - 2, -1, -1):
-                a = p[j]
-                b = p[j + 1]
-                if b - top < delta - _NEGLIGIBLE:
-                    break
-                half = 0.5 * (b - a)
-                mid = a + half
-                # the secular function at the middle of the gap: which end is nearer
-                f1 = 0.0
-                f2 = 0.0
-                d1 = 0.0
-                e2 = 0.0
-                for i in range(j + 1):
-                    ti = 1.0 / (p[i] - mid)
-                    tmid[i] = ti
-                    f1 += ti
-                    d1 += ti * ti
-                for i in range(j + 1, k):
-                    ti = 1.0 / (p[i] - mid)
-                    tmid[i] = ti
-                    f2 += ti
-                    e2 += ti * ti
-                f = 1.0 + gamma * (f1 + f2)
-                upper = f < 0.0               # root in the upper half: origin b
-                if not upper and mid - top < delta - _NEGLIGIBLE:
-                    continue                  # root below the middle: weight < e^-37
-                org = b if upper else a
-                sg = -1.0 if upper else 1.0
-                gap = b - a
-                # frame of the origin: root x = sg * y, y in (0, gap)
-                y = half
-                # a root of weight w needs relative accuracy 1e-17 / (w (y + 2)) only,
-                # and w is at most exp(b - top - delta)
-                tol_w = math.exp(min(_LOG_1E17 - (b - top - delta), 0.0))
-                blo = 0.0                     # bracket on y
-                bhi = gap
-                psi1 = gamma * f1
-                psi2 = gamma * f2
-                dpsi1 = gamma * d1
-                dpsi2 = gamma * e2
-                for i in range(k):
-                    t[i] = tmid[i]
-                conv = False
-                dropped = False
-                for it in range(_MAX_ITER):
-                    if it:
-                        x = sg * y
-                        f1 = 0.0
-                        f2 = 0.0
-                        d1 = 0.0
-                        e2 = 0.0
-                        for i in range(j + 1):
-                            ti = 1.0 / ((p[i] - org) - x)
-                            t[i] = ti
-                            f1 += ti
-                            d1 += ti * ti
-                        for i in range(j + 1, k):
-                            ti = 1.0 / ((p[i] - org) - x)
-                            t[i] = ti
-                            f2 += ti
-                            e2 += ti * ti
-                        psi1 = gamma * f1
-                        psi2 = gamma * f2
-                        dpsi1 = gamma * d1
-                        dpsi2 = gamma * e2
-                        f = 1.0 + psi1 + psi2
-                        # f increases with x: in the y frame it increases iff sg > 0
-                        if (f < 0.0) == (sg > 0.0):
-                            blo = y
-                        else:
-                            bhi = y
-                        if f == 0.0:
-                            conv = True
-                            break
-                        # weight proven below e^-37 (root below a + bhi or b - blo): drop it
-                        if (a + bhi if sg > 0.0 else b - blo) - top < delta - _NEGLIGIBLE:
-                            dropped = True
-                            break
-                    x = sg * y
-                    u = (a - org) - x             # signed distances to the gap's ends
-                    w = (b - org) - x
-                    c = 1.0 + (psi1 - dpsi1 * u) + (psi2 - dpsi2 * w)
-                    b1 = dpsi1 * u * u
-                    b2 = dpsi2 * w * w
-                    if sg > 0.0:
-                        cc = c
-                        bb1 = b1
-                        bb2 = b2
-                    else:
-                        cc = -c
-                        bb1 = b2
-                        bb2 = b1
-                    Bq = cc * gap + bb1 + bb2
-                    Cq = bb1 * gap
-                    disc = math.sqrt(max(Bq * Bq - 4.0 * cc * Cq, 0.0))
-                    if Bq >= 0.0:
-                        new = 2.0 * Cq / (Bq + disc)
-                    elif cc != 0.0:
-                        new = (Bq - disc) / (2.0 * cc)
-                    else:
-                        new = -1.0
-                    # converged (tested before the bracket: the model may land one
-                    # ulp outside it), or the bracket is at round-off
-                    step = abs(new - y)
-                    if it and (step <= (eps4 if it < _STALL else 64.0 * _EPS) * y
-                               or (step <= 0.01 * y and step * (y + 2.0) <= tol_w * y)):
-                        conv = True
-                        break
-                    if bhi - blo <= eps4 * bhi:
-                        conv = True
-                        break
-                    if not (new > blo and new < bhi):
-                        new = 0.5 * (blo + bhi)
-                    y = new
-                if dropped:
-                    continue
-                if not conv:
-                    status[rq] = 1
-                x = sg * y
-                wgt = math.exp((org - top) + x - delta)
-                S2 = 0.0
-                for i in range(k):
-                    S2 += t[i] * t[i]
-                cst = wgt / S2
-                for i in range(k):
-                    ti = t[i]
-                    acc[i] += cst * ti * ti
-                trace += wgt
-            inv_tr = 1.0 / trace
-            tot = 0.0
-            for i in range(k):
-                v = acc[i] * inv_tr
-                resp[rq, order[i]] = v
-                tot += v
-            log_tr[rq] = top + (delta - gamma) + math.log(trace)
-            if not math.isfinite(log_tr[rq] + tot):
-                status[rq] = 1
+            n2 = _run_contour(n2, nlanes, rat, work, k, gamma, resp, log_tr, status)
+        _run_secular(n3, sec, row, s, k, gamma, resp, log_tr, status)
         n3 = 0
 
 
@@ -795,23 +870,40 @@ def _compile(cache: bool = True):
     the user's cache directory), compiled in memory otherwise."""
     import numba
 
-    def build(on_disk):
+    def build(on_disk, counted=False):
         opts = {"cache": on_disk, "nogil": True, "error_model": "numpy"}
-        g = globals()                  # the helpers _rows calls, resolved as globals
+        g = globals()                  # the stages _rows calls, resolved as globals
         # no fastmath: every row must round as it would alone (see the
-        # module docstring), and vectorising across rows needs no licence
-        g["_contour"] = numba.njit(inline="always", **opts)(_contour_lanes)
-        g["_contour_single"] = numba.njit(inline="always", **opts)(_contour_one)
-        g["_bounds"] = numba.njit(inline="always", **opts)(_bounds_py)
-        g["_top_block"] = numba.njit(inline="always", **opts)(_top_lanes)
+        # module docstring), and vectorising across rows needs no licence.
+        # The stages called per row or per iteration allocate nothing (_rows
+        # holds every array) and are compiled without reference counting:
+        # counting the references to their arrays at every call, inlined or
+        # not, made the kernel 2.5 to 7 times slower (measured on 20,000 rows
+        # of 5 and 12 components); the buffers and the block kernels are inlined
+        # "_nrt" is an option of numba's own (0.68) rather than of its documented
+        # interface: a numba without it gets every stage inlined (``counted``),
+        # the same results, more slowly
+        for name, stage in _STAGES.items():
+            if name in _INLINED or counted:
+                g[name] = numba.njit(inline="always", **opts)(stage)
+            else:
+                g[name] = numba.njit(_nrt=False, **opts)(stage)
         return numba.njit(_SIGNATURE, **opts)(_rows)
+
+    def build_any(on_disk):
+        try:
+            return build(on_disk)
+        except (TypeError, KeyError, numba.core.errors.NumbaError) as exc:
+            if isinstance(exc, numba.core.errors.NumbaError) and "_nrt" not in str(exc):
+                raise
+            return build(on_disk, counted=True)
 
     if cache:
         try:
-            return build(True)
+            return build_any(True)
         except RuntimeError:   # "cannot cache function": no writable cache directory
             pass
-    return build(False)
+    return build_any(False)
 
 
 def kernel():

@@ -32,7 +32,6 @@ Robotics* 28(6), 1371-1381.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import csr_matrix as _csr_matrix
 
 _EPS = np.finfo(np.float64).eps
 # Eigenvalues more than this many nats below the largest one are skipped:
@@ -110,7 +109,7 @@ def _interior_roots(p: np.ndarray, gamma: float, rows: np.ndarray, gap: np.ndarr
     end of its gap. Iterates a rational model that keeps the two poles
     bounding the gap exact and fits the remaining poles on each side by one
     pole at the gap's end (value and slope matched), inside a shrinking
-    bracket with bisection as a fallback.
+    bracket with bisection as a fallback (:func:`_interior_step`).
 
     Returns ``delta`` (R,), ``origin`` (R,) sorted-pole indices, and
     ``t = 1 / (Delta - delta)`` (R, K) at the root.
@@ -129,65 +128,22 @@ def _interior_roots(p: np.ndarray, gamma: float, rows: np.ndarray, gap: np.ndarr
     sgn = np.where(from_hi, -1.0, 1.0)
     half = 0.5 * width
     delta = sgn * half
-    b_lo = np.where(from_hi, -half, 0.0)                  # bracket (b_lo, b_hi)
-    b_hi = np.where(from_hi, 0.0, half)
-    left = (np.arange(k)[None, :] <= gap[:, None]).astype(np.float64)
-    end_lo = np.where(from_hi, -width, 0.0)               # gap ends, origin frame
-    end_hi = np.where(from_hi, 0.0, width)
-
-    # Work on compacted copies of the unconverged roots.
+    # the state of every unconverged root (see _interior_step), compacted as
+    # they converge: poles relative to the origin, left-of-gap mask, side,
+    # width, gap ends in the origin frame, origin pole, top eigenvalue,
+    # bracket and iterate
+    state = (D, (np.arange(k)[None, :] <= gap[:, None]).astype(np.float64), sgn, width,
+             np.where(from_hi, -width, 0.0), np.where(from_hi, 0.0, width),
+             np.where(from_hi, hi_val, lo_val) - gamma, mu_top[rows],
+             np.where(from_hi, -half, 0.0), np.where(from_hi, 0.0, half), delta.copy())
     idx = np.arange(r_count)
-    Dc, Lc = D, left
-    sg, wd, el, eh, blo, bhi, dl = sgn, width, end_lo, end_hi, b_lo, b_hi, delta.copy()
-    po = np.where(from_hi, hi_val, lo_val) - gamma         # origin pole
-    mt = mu_top[rows]
     frozen = np.zeros(r_count, bool)
     for _ in range(_MAX_ITER):
-        ta = Dc - dl[:, None]
-        np.reciprocal(ta, out=ta)
-        ta2 = ta * ta
-        tot = gamma * ta.sum(axis=1)
-        psi1 = gamma * np.einsum("rk,rk->r", ta, Lc)      # poles left of the gap (< 0)
-        psi2 = tot - psi1                                 # poles right of it (> 0)
-        dtot = gamma * ta2.sum(axis=1)
-        dpsi1 = gamma * np.einsum("rk,rk->r", ta2, Lc)
-        dpsi2 = dtot - dpsi1
-        f = 1.0 + tot
-        # rounding bound of f: once |f| is below it, delta is as good as it gets
-        f_err = 8.0 * k * _EPS * (1.0 + psi2 - psi1)
-        below = f < 0.0
-        blo = np.where(below, dl, blo)
-        bhi = np.where(below, bhi, dl)
-        u = el - dl
-        w = eh - dl
-        b1 = dpsi1 * u * u
-        b2 = dpsi2 * w * w
-        c = 1.0 + (psi1 - dpsi1 * u) + (psi2 - dpsi2 * w)
-        # Model root, written as y = |offset from origin| in (0, g).
-        pos = sg > 0
-        cc = sg * c
-        bb1 = np.where(pos, b1, b2)
-        bb2 = np.where(pos, b2, b1)
-        B = cc * wd + bb1 + bb2
-        C = bb1 * wd
-        sq = np.sqrt(np.maximum(B * B - 4.0 * cc * C, 0.0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            y = np.where(B >= 0.0, 2.0 * C / (B + sq), (B - sq) / (2.0 * cc))
-        x = sg * y
-        bad = ~((x > blo) & (x < bhi))
-        x = np.where(bad, 0.5 * (blo + bhi), x)
-        at_root = np.abs(f) <= f_err
-        x = np.where(at_root, dl, x)
-        # A root of small weight w needs only ~1e-17 / w accuracy in its
-        # contribution w * v_k^2 (relative error of v^2 ~ step / |x|).
-        tol = np.maximum(4.0 * _EPS, 1e-17 / np.maximum(
-            np.exp(np.minimum(po + x - mt, 0.0)), 1e-300)) * np.abs(x)
-        done = at_root | (np.abs(x - dl) <= tol)
-        done |= bhi - blo <= 4.0 * _EPS * np.maximum(np.abs(blo), np.abs(bhi))
+        x, done, blo, bhi = _interior_step(state, gamma)
         # converged roots stay frozen until the arrays are compacted
-        x = np.where(frozen, dl, x)
+        x = np.where(frozen, state[-1], x)
         done |= frozen
-        dl = x
+        state = state[:-3] + (blo, bhi, x)
         n_done = int(done.sum())
         if n_done == done.size:
             delta[idx] = x
@@ -195,17 +151,72 @@ def _interior_roots(p: np.ndarray, gamma: float, rows: np.ndarray, gap: np.ndarr
         if 4 * n_done >= done.size:   # compact once a quarter has converged
             delta[idx[done]] = x[done]
             keep = ~done
-            idx, Dc, Lc = idx[keep], Dc[keep], Lc[keep]
-            sg, wd, el, eh = sg[keep], wd[keep], el[keep], eh[keep]
-            po, mt = po[keep], mt[keep]
-            blo, bhi, dl = blo[keep], bhi[keep], dl[keep]
+            idx = idx[keep]
+            state = tuple(a[keep] for a in state)
             frozen = np.zeros(idx.size, bool)
         else:
             frozen = done
     else:
-        delta[idx] = dl
+        delta[idx] = state[-1]
     t = 1.0 / (D - delta[:, None])
     return delta, origin, t
+
+
+def _interior_step(state: tuple, gamma: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One step of :func:`_interior_roots` for every root of ``state``.
+
+    ``state = (D, L, sg, wd, el, eh, po, mt, blo, bhi, dl)``: poles relative
+    to the origin (R, K), mask of the poles left of the gap (R, K), side of
+    the origin (+1 lower end, -1 upper), gap width, gap ends in the origin
+    frame, origin pole, top eigenvalue, bracket ``(blo, bhi)`` and iterate
+    ``dl``. Returns the next iterate, whether each root has converged, and
+    the bracket updated by the sign of the secular function at ``dl``.
+    """
+    Dc, Lc, sg, wd, el, eh, po, mt, blo, bhi, dl = state
+    k = Dc.shape[1]
+    ta = Dc - dl[:, None]
+    np.reciprocal(ta, out=ta)
+    ta2 = ta * ta
+    tot = gamma * ta.sum(axis=1)
+    psi1 = gamma * np.einsum("rk,rk->r", ta, Lc)      # poles left of the gap (< 0)
+    psi2 = tot - psi1                                 # poles right of it (> 0)
+    dtot = gamma * ta2.sum(axis=1)
+    dpsi1 = gamma * np.einsum("rk,rk->r", ta2, Lc)
+    dpsi2 = dtot - dpsi1
+    f = 1.0 + tot
+    # rounding bound of f: once |f| is below it, delta is as good as it gets
+    f_err = 8.0 * k * _EPS * (1.0 + psi2 - psi1)
+    below = f < 0.0
+    blo = np.where(below, dl, blo)
+    bhi = np.where(below, bhi, dl)
+    u = el - dl
+    w = eh - dl
+    b1 = dpsi1 * u * u
+    b2 = dpsi2 * w * w
+    c = 1.0 + (psi1 - dpsi1 * u) + (psi2 - dpsi2 * w)
+    # Model root, written as y = |offset from origin| in (0, g).
+    pos = sg > 0
+    cc = sg * c
+    bb1 = np.where(pos, b1, b2)
+    bb2 = np.where(pos, b2, b1)
+    B = cc * wd + bb1 + bb2
+    C = bb1 * wd
+    sq = np.sqrt(np.maximum(B * B - 4.0 * cc * C, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = np.where(B >= 0.0, 2.0 * C / (B + sq), (B - sq) / (2.0 * cc))
+    x = sg * y
+    bad = ~((x > blo) & (x < bhi))
+    x = np.where(bad, 0.5 * (blo + bhi), x)
+    at_root = np.abs(f) <= f_err
+    x = np.where(at_root, dl, x)
+    # A root of small weight w needs only ~1e-17 / w accuracy in its
+    # contribution w * v_k^2 (relative error of v^2 ~ step / |x|).
+    tol = np.maximum(4.0 * _EPS, 1e-17 / np.maximum(
+        np.exp(np.minimum(po + x - mt, 0.0)), 1e-300)) * np.abs(x)
+    done = at_root | (np.abs(x - dl) <= tol)
+    done |= bhi - blo <= 4.0 * _EPS * np.maximum(np.abs(blo), np.abs(bhi))
+    return x, done, blo, bhi
 
 
 def _secular_responsibilities(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
@@ -359,16 +370,8 @@ def _fast_interior_roots(pT: np.ndarray, gamma: float, rows: np.ndarray, gap: np
     """
     r_count, k = rows.size, pT.shape[0]
     ones = np.ones(k)
-    lo_v = pT[gap, rows]
-    hi_v = pT[gap + 1, rows]
+    lo_v, hi_v, S1, S2 = _fast_gap_middle(pT, rows, gap, near)
     half = 0.5 * (hi_v - lo_v)
-    mid = lo_v + half
-    pnT, z0, phi0, phi1 = near
-    t = np.take(pnT, rows, axis=1)
-    t -= mid
-    np.reciprocal(t, out=t)
-    S1 = np.ones(pnT.shape[0]) @ t + phi0[rows] + phi1[rows] * (mid - z0[rows])
-    S2 = np.einsum("cr,cr->r", t, t) + phi1[rows]
     from_hi = S1 < -1.0 / gamma           # f(middle) < 0: root in the upper half
     sg = np.where(from_hi, -1.0, 1.0)
     org = np.where(from_hi, hi_v, lo_v)
@@ -395,19 +398,8 @@ def _fast_interior_roots(pT: np.ndarray, gamma: float, rows: np.ndarray, gap: np
             # the root is proven below y (sg > 0, F >= 0) or above it (sg < 0, F < 0)
             np.minimum(lwmax, lw0 + sg * y, out=lwmax, where=(sg > 0.0) != below)
             gone = lwmax < -_NEGLIGIBLE   # weight < e^-37: contributes nothing
-        inv = 1.0 / y
-        a = gamma * (S2 - inv * inv)
-        b = (F + gamma * inv) - a * y
-        sq = np.sqrt(b * b + 4.0 * gamma * a)
-        new = np.where(b >= 0.0, 2.0 * gamma / (b + sq), (sq - b) / (2.0 * a))
-        bad = ~((new >= blo) & (new <= bhi))
-        if bad.any():
-            new[bad] = 0.5 * (blo[bad] + bhi[bad])
-        if it:
-            # |F| at rounding level (a lower estimate of the sum of |terms|)
-            at_root = np.abs(F) <= (8.0 * k * _EPS) * (1.0 + gamma * (inv + np.abs(S1 + inv)))
-            new[at_root] = y[at_root]
-        done = np.abs(new - y) <= _relaxed(lw0 + sg * new, new, _FAST_STEP) * new
+        new, done = _fast_gap_step(F, S1, S2, y, (blo, bhi), sg, lw0, gamma, k,
+                                    exact=it > 0)
         if gone is None:                  # no root is accepted on estimates alone
             done[:] = False
         else:
@@ -445,6 +437,50 @@ def _fast_interior_roots(pT: np.ndarray, gamma: float, rows: np.ndarray, gap: np
     return np.where(from_hi, -out, out), org, negl
 
 
+def _fast_gap_middle(pT: np.ndarray, rows: np.ndarray, gap: np.ndarray,
+                     near: tuple[np.ndarray, ...]
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Ends of the gaps of :func:`_fast_interior_roots` and the estimated sum
+    of the terms ``1 / (p_k - z)`` and of their squares at their middles:
+    the top ``m`` poles exact, the others by their expansion about the top
+    root (``near = (pT[-m:], z0, phi0, phi1)``)."""
+    lo_v = pT[gap, rows]
+    hi_v = pT[gap + 1, rows]
+    mid = lo_v + 0.5 * (hi_v - lo_v)
+    pnT, z0, phi0, phi1 = near
+    t = np.take(pnT, rows, axis=1)
+    t -= mid
+    np.reciprocal(t, out=t)
+    S1 = np.ones(pnT.shape[0]) @ t + phi0[rows] + phi1[rows] * (mid - z0[rows])
+    S2 = np.einsum("cr,cr->r", t, t) + phi1[rows]
+    return lo_v, hi_v, S1, S2
+
+
+def _fast_gap_step(F: np.ndarray, S1: np.ndarray, S2: np.ndarray, y: np.ndarray,
+                   bracket: tuple[np.ndarray, np.ndarray], sg: np.ndarray, lw0: np.ndarray,
+                   gamma: float, k: int, *, exact: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The next ``y`` of :func:`_fast_interior_roots` by the model ``-gamma / y
+    + a + b y`` (origin pole exact, the rest linear; bisection where it
+    leaves the bracket), and whether the step is below the accuracy the
+    root's weight needs. ``F`` is the secular function at ``y``, ``S1`` and
+    ``S2`` the sums of the terms and of their squares (``exact``: computed,
+    not estimated: a root at rounding level keeps its ``y``; ``k`` poles)."""
+    blo, bhi = bracket
+    inv = 1.0 / y
+    a = gamma * (S2 - inv * inv)
+    b = (F + gamma * inv) - a * y
+    sq = np.sqrt(b * b + 4.0 * gamma * a)
+    new = np.where(b >= 0.0, 2.0 * gamma / (b + sq), (sq - b) / (2.0 * a))
+    bad = ~((new >= blo) & (new <= bhi))
+    if bad.any():
+        new[bad] = 0.5 * (blo[bad] + bhi[bad])
+    if exact:
+        # |F| at rounding level (a lower estimate of the sum of |terms|)
+        at_root = np.abs(F) <= (8.0 * k * _EPS) * (1.0 + gamma * (inv + np.abs(S1 + inv)))
+        new[at_root] = y[at_root]
+    return new, np.abs(new - y) <= _relaxed(lw0 + sg * new, new, _FAST_STEP) * new
+
+
 def _fast_secular_responsibilities(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
     """As :func:`_secular_responsibilities` (rows with maximum 0, gamma > 0, K >= 2)."""
     n = s.shape[0]
@@ -461,6 +497,8 @@ def _fast_secular_responsibilities(s: np.ndarray, gamma: float) -> tuple[np.ndar
 
 
 def _fast_secular_core(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    from scipy.sparse import csr_matrix as _csr_matrix   # at first use: slow to import
+
     n, k = s.shape
     ones = np.ones(k)
     p = _sorted_poles(s)
@@ -491,16 +529,8 @@ def _fast_secular_core(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndar
     r_count = rows.size
     gap = (k - 2) - (np.arange(r_count) - indptr[rows])
     hi_v = p[rows, gap + 1]
-    # The m largest poles of every row, and the sum over the others of
-    # 1 / (p_k - z) near z0 (value and slope), for the interior starts.
-    m = min(int(n_act.max(initial=0)) + 1, k)
-    pnT = pT[k - m:]
-    tn = pnT - z0
-    np.reciprocal(tn, out=tn)
-    phi0 = -g / gamma - np.ones(m) @ tn
-    phi1 = S2 - np.einsum("cn,cn->n", tn, tn)
-    tau, org, negl = _fast_interior_roots(pT, gamma, rows, gap, hi_v - delta[rows],
-                                          (pnT, z0, phi0, phi1))
+    near = _near_poles(pT, min(int(n_act.max(initial=0)) + 1, k), z0, g, S2, gamma)
+    tau, org, negl = _fast_interior_roots(pT, gamma, rows, gap, hi_v - delta[rows], near)
     if negl.any():                         # proven weight < e^-37: left out
         kept = ~negl
         rows, tau, org, gap, hi_v = rows[kept], tau[kept], org[kept], gap[kept], hi_v[kept]
@@ -540,3 +570,17 @@ def _fast_secular_core(s: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndar
     if bad.any():                          # rare: the safeguarded solver
         acc[bad], log_tr[bad] = _secular_responsibilities(s[bad], gamma)
     return acc, log_tr
+
+
+def _near_poles(pT: np.ndarray, m: int, z0: np.ndarray, g: np.ndarray, S2: np.ndarray,
+                gamma: float) -> tuple[np.ndarray, ...]:
+    """The ``m`` largest poles of every row (``pT[-m:]``) and the sum over the
+    others of ``1 / (p_k - z)`` near the top root ``z0`` (value and slope),
+    from ``g = gamma sum_k 1 / (z0 - p_k)`` and ``S2`` the sum of the squares
+    of the terms: the interior starts of :func:`_fast_interior_roots`."""
+    pnT = pT[pT.shape[0] - m:]
+    tn = pnT - z0
+    np.reciprocal(tn, out=tn)
+    phi0 = -g / gamma - np.ones(m) @ tn
+    phi1 = S2 - np.einsum("cn,cn->n", tn, tn)
+    return pnT, z0, phi0, phi1

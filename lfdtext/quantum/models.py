@@ -24,12 +24,22 @@ from lfdtext.gaussian import _log_gaussian_prec
 from lfdtext.gmr import GMR
 from lfdtext.mixture import GMM
 from lfdtext.quantum._solvers import one_point_weights, solve
-from lfdtext.validation import check_float
+from lfdtext.validation import check_finite_result, check_float
 
 __all__ = ["QGMM", "QGMR"]
 
 
 # ---------------------------------------------------------------- QGMM
+def _floored(d: np.ndarray) -> np.ndarray:
+    """Log-weighted densities with ``-inf`` (a density that underflowed, or a
+    zero weight) raised to ``-1e300``, a C-ordered copy.
+
+    The responsibilities (27) tend to zero for such a component either way;
+    the solvers of :mod:`lfdtext.quantum._secular` need finite diagonals.
+    """
+    return np.ascontiguousarray(np.where(np.isneginf(d), -1e300, d))
+
+
 class QGMM(BaseMixture):
     """Quantum Gaussian mixture model (Chatzis et al., 2012, Sec. IV).
 
@@ -117,11 +127,27 @@ class QGMM(BaseMixture):
         # C order, as the public functions' input checks give (the solvers'
         # row sums then round exactly as there)
         d = np.ascontiguousarray(self._weighted_log_prob(X))
-        return solve(d, self._gamma())[1] - self._log_normaliser(np.log(self.weights_))
+        lost = ~np.isfinite(d.max(axis=1))   # every density underflows: log (23) is -inf
+        out = np.full(d.shape[0], -np.inf)
+        if not np.all(lost):
+            out[~lost] = (solve(_floored(d[~lost]), self._gamma())[1]
+                          - self._log_normaliser(np.log(self.weights_)))
+        return out
 
     def _responsibilities(self, X: np.ndarray) -> np.ndarray:
-        d = np.ascontiguousarray(self._weighted_log_prob(X))
-        return solve(d, self._gamma())[0]
+        raw = self._weighted_log_prob(X)
+        lost = ~np.isfinite(raw.max(axis=1))
+        d = _floored(raw)
+        if not np.any(lost):
+            return solve(d, self._gamma())[0]
+        # points so far away that every density underflows: the diagonal of
+        # A(x) then dominates the coupling, and the responsibilities tend to
+        # the one-hot vector of the nearest component, as for the GMM
+        full = np.empty_like(d)
+        full[lost] = np.exp(self._log_posterior(X[lost], raw[lost]))
+        if not np.all(lost):
+            full[~lost] = solve(np.ascontiguousarray(d[~lost]), self._gamma())[0]
+        return full
 
     # ------------------------------------------------------------ public
     def fit(self, X: Any, y: Any = None) -> "QGMM":
@@ -213,13 +239,10 @@ class QGMM(BaseMixture):
             getattr(self, "log_likelihood_history_", np.empty(0)), dtype=np.float64)
         return arrays
 
-    def _restore_extra(self, arrays: dict[str, np.ndarray], prefix: str) -> None:
+    def _restore_extra(self, state: Any) -> None:
         self._gamma()
-        name = prefix + "log_likelihood_history"
-        hist = np.asarray(arrays.get(name, np.empty(0)))
-        if hist.ndim != 1 or hist.dtype.kind not in "fiu":
-            raise ValueError(f"{name} must be a 1-D array of numbers, got shape {hist.shape}")
-        hist = hist.astype(np.float64)
+        hist = (state.array("log_likelihood_history", ndim=1)
+                if state.has("log_likelihood_history") else np.empty(0))
         self.log_likelihood_history_ = hist
         self.monotone_ = bool(np.all(np.diff(hist) >= -1e-9))
 
@@ -325,7 +348,7 @@ class QGMR(GMR):
         weights).
         """
         gamma = check_float(self.gamma, "gamma")
-        return solve(self._log_densities(X), gamma, shifted=True)[0]
+        return solve(_floored(self._log_densities(X)), gamma, shifted=True)[0]
 
     def _log_h(self, X: np.ndarray) -> np.ndarray:
         """Log of the quantum weights (33)."""
@@ -343,11 +366,15 @@ class QGMR(GMR):
         ``cov_type="exact"``, (eq-q-exact-cov).
         """
         Xa = self._check_X(X)
-        return self._predict_from_weights(Xa, self._weights(Xa), return_cov)
+        out = self._predict_from_weights(Xa, self._weights(Xa), return_cov)
+        check_finite_result(out, "X", Xa)
+        return out
 
     def predict_one(self, x: Any, return_cov: bool = False
                     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Prediction for a single input point (see :meth:`lfdtext.gmr.GMR.predict_one`)."""
         lp, M = self._one_point_parts(x)
+        if lp.min() == -np.inf:   # a far point (or a zero weight): the solver needs finite logs
+            lp = np.where(np.isneginf(lp), -1e300, lp)
         h = one_point_weights(lp, check_float(self.gamma, "gamma"))
         return self._one_point_moments(h, M, return_cov)

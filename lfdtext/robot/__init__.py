@@ -4,17 +4,16 @@
 ``iiwa()`` returns an :class:`Arm`; :func:`inverse_kinematics` turns Cartesian
 paths into joint paths; :mod:`~lfdtext.robot.workspace` places a writing pad in
 front of the robot; :mod:`~lfdtext.robot.excitation` generates inverse-dynamics
-data sets. ``MujocoArm`` (MuJoCo) and ``animate`` (meshcat) are imported on
-first use, so that importing this package does not load those libraries.
+data sets. The pad's geometry (:mod:`~lfdtext.robot.workspace`, numpy only) is
+imported with the package; everything else is imported on first use, so that
+importing this package loads neither Pinocchio, MuJoCo nor meshcat, and the
+pad works without them. Those come with the extra ``robot``
+(``pip install "lfdtext[robot]"``); a name that needs one of them fails at
+first use with an :class:`ImportError` saying so.
 """
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
-from lfdtext.robot.excitation import excitation_trajectory, inverse_dynamics_dataset
-from lfdtext.robot.ik import IKError, inverse_kinematics
-from lfdtext.robot.model import DEFAULT_COULOMB, FLANGE_FRAME, TOOL_FRAME, Arm, iiwa
+from lfdtext._lazy import lazy_attributes
 from lfdtext.robot.workspace import WritingPad, default_pad, glyph_to_pad, lazy_figure8, pad_to_glyph
 
 __all__ = [
@@ -41,6 +40,15 @@ __all__ = [
 ]
 
 _LAZY = {
+    "Arm": "lfdtext.robot.model",
+    "iiwa": "lfdtext.robot.model",
+    "DEFAULT_COULOMB": "lfdtext.robot.model",
+    "FLANGE_FRAME": "lfdtext.robot.model",
+    "TOOL_FRAME": "lfdtext.robot.model",
+    "IKError": "lfdtext.robot.ik",
+    "inverse_kinematics": "lfdtext.robot.ik",
+    "excitation_trajectory": "lfdtext.robot.excitation",
+    "inverse_dynamics_dataset": "lfdtext.robot.excitation",
     "MujocoArm": "lfdtext.robot.simulation",
     "TrackingResult": "lfdtext.robot.simulation",
     "animate": "lfdtext.robot.animation",
@@ -50,7 +58,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, globals())

@@ -22,15 +22,16 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 import numpy as np
-import pinocchio as pin
 
+from lfdtext._extras import require
+from lfdtext.validation import check_array, check_float, check_int
+
+pin = require("pinocchio", "robot")   # ImportErrors naming the extra if missing
 with warnings.catch_warnings():  # meshcat's server module raises a DeprecationWarning on import
     warnings.simplefilter("ignore", DeprecationWarning)
-    import meshcat
+    meshcat = require("meshcat", "robot")
     import meshcat.animation
     import meshcat.geometry as mg
-
-from lfdtext.validation import check_array, check_float, check_int
 
 __all__ = [
     "meshcat_visualizer",
@@ -307,8 +308,6 @@ def animate(
         For a trajectory of the wrong shape, outside finite numbers, an
         unknown ``trace_frame`` or a bad option.
     """
-    mg, ma = meshcat.geometry, meshcat.animation
-
     model, vmodel = arm.model, arm.visual_model
     q = check_array(q, "q", ndim=2, n_columns=model.nq, min_rows=2)
     dt = check_float(dt, "dt", minimum=0.0, strict_minimum=True)
@@ -328,32 +327,10 @@ def animate(
     path = Path(path)
 
     idx, fps = keyframe_indices(q.shape[0], dt, max_fps)
-    n_frames = idx.size
-    last = float(n_frames - 1)
+    placements = _placements(model, vmodel, q, idx)
+    tip, target = _trace_and_target(arm, q, trace or target is None, trace_frame, target)
 
-    # link placements at the keyframes (pinocchio), one 4x4 per geometry and frame
-    data, vdata = model.createData(), pin.GeometryData(vmodel)
-    placements = np.empty((n_frames, vmodel.ngeoms, 4, 4))
-    for f, i in enumerate(idx):
-        pin.forwardKinematics(model, data, q[i])
-        pin.updateGeometryPlacements(model, data, vmodel, vdata)
-        for g in range(vmodel.ngeoms):
-            placements[f, g] = _matrix(vdata.oMg[g])
-
-    tip = None
-    if trace or target is None:
-        if model.existFrame(trace_frame):
-            tip = np.asarray(arm.forward_kinematics(q, frame=trace_frame)[0], dtype=float)
-    if target is None:
-        # halfway between the middle of the traced path and the robot's shoulder
-        shoulder = np.array([0.0, 0.0, 0.5])
-        centre = 0.5 * (tip.min(0) + tip.max(0)) if tip is not None else np.array([0.5, 0.0, 0.3])
-        target = 0.5 * (centre + shoulder)
-    target = check_array(target, "target", ndim=1)
-    if target.shape != (3,):
-        raise ValueError(f"target must hold 3 numbers, got shape {target.shape}")
-
-    anim = ma.Animation(default_framerate=fps)
+    anim = meshcat.animation.Animation(default_framerate=fps)
     with meshcat_visualizer() as vis:
         root = vis["lfd"]
         # orbit about the target: shift the scene (and the floor grid) by -target
@@ -362,68 +339,19 @@ def animate(
         root.set_transform(shift)
         vis["/Grid"].set_transform(shift)
         vis["/Axes"].set_property("visible", False)
-
-        # robot links: geometry in a child node, the animated transform on the parent
-        for g, gobj in enumerate(vmodel.geometryObjects):
-            geom, local = _geometry(gobj)
-            colour = _rgb_hex(getattr(gobj, "meshColor", (0.7, 0.7, 0.7, 1.0)))
-            node = root["robot"][gobj.name]
-            node["geometry"].set_object(geom, mg.MeshPhongMaterial(color=colour, reflectivity=0.4))
-            if not np.allclose(local, np.eye(4)):
-                node["geometry"].set_transform(local)
-            node.set_transform(placements[0, g])
-            for f in range(n_frames):
-                with anim.at_frame(node, f) as frame:
-                    frame.set_transform(placements[f, g])
-
+        _add_links(root, vmodel, placements, anim)
         # a pen, when the model has a tool frame but no geometry for it
         if model.existFrame(trace_frame) and not any(
                 "pen" in gobj.name.lower() for gobj in vmodel.geometryObjects):
             _add_pen(vis, root, model, q, idx, anim, trace_frame)
-
         if pad is not None:
-            centre, R, width, height = _pad_box(pad)
-            thickness = 0.01
-            T = np.eye(4)
-            T[:3, :3] = R
-            T[:3, 3] = centre - 0.5 * (thickness + 0.0005) * R[:, 2]
-            root["pad"].set_object(mg.Box([width, height, thickness]),
-                                   mg.MeshLambertMaterial(color=PAD_COLOR))
-            root["pad"].set_transform(T)
-
+            _add_pad(root, pad)
         for i, line in enumerate(lines):
             root["lines"][f"line_{i}"].set_object(
                 mg.Line(mg.PointsGeometry(line.T), mg.LineBasicMaterial(color=LINE_COLOR)))
-
         if trace and tip is not None:
-            if pad is not None:
-                origin = np.asarray(pad.to_world(np.zeros((1, 2))), dtype=float).reshape(3)
-                normal = np.asarray(pad.normal, dtype=float).reshape(3)
-                normal = normal / np.linalg.norm(normal)
-                touching = np.abs((tip - origin) @ normal) <= contact_tolerance
-                lift = normal * 0.6 * ink_width  # dots rest on the pad, not in it
-            else:
-                touching = np.ones(tip.shape[0], dtype=bool)
-                lift = np.zeros(3)
-            n_pieces = min(max_ink_pieces, n_frames - 1)
-            chunk = np.unique(np.round(np.linspace(0, n_frames - 1, n_pieces + 1)).astype(int))
-            bounds = idx[chunk]
-            for k, dots in _ink_pieces(tip + lift, touching, bounds, 0.35 * ink_width):
-                node = root["ink"][f"piece_{k:04d}"]
-                colours = np.tile(np.array([[(INK_COLOR >> 16) & 255, (INK_COLOR >> 8) & 255,
-                                             INK_COLOR & 255]], dtype=np.float32) / 255,
-                                  (dots.shape[0], 1))
-                node["dots"].set_object(
-                    mg.Points(mg.PointsGeometry(dots.T.astype(np.float32), colours.T),
-                              mg.PointsMaterial(size=ink_width, color=INK_COLOR)))
-                appear = float(chunk[k + 1])
-                with anim.at_frame(node, 0) as frame:
-                    frame.set_property("visible", "boolean", False)
-                with anim.at_frame(node, appear) as frame:
-                    frame.set_property("visible", "boolean", True)
-                if appear < last:
-                    with anim.at_frame(node, last) as frame:
-                        frame.set_property("visible", "boolean", True)
+            _add_ink(root, anim, tip, idx, pad, contact_tolerance=contact_tolerance,
+                     ink_width=ink_width, max_ink_pieces=max_ink_pieces)
 
         offset = np.asarray(camera_offset, dtype=float)
         # the camera lives in meshcat's y-up frame: world (x, y, z) -> (x, z, -y)
@@ -437,6 +365,100 @@ def animate(
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(page, encoding="utf-8")
     return path
+
+
+def _placements(model: Any, vmodel: Any, q: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Link placements at the keyframes ``q[idx]`` (Pinocchio), one 4x4 per
+    keyframe and geometry."""
+    data, vdata = model.createData(), pin.GeometryData(vmodel)
+    placements = np.empty((idx.size, vmodel.ngeoms, 4, 4))
+    for f, i in enumerate(idx):
+        pin.forwardKinematics(model, data, q[i])
+        pin.updateGeometryPlacements(model, data, vmodel, vdata)
+        for g in range(vmodel.ngeoms):
+            placements[f, g] = _matrix(vdata.oMg[g])
+    return placements
+
+
+def _trace_and_target(arm: Any, q: np.ndarray, need_tip: bool, trace_frame: str,
+                      target: Any) -> tuple[np.ndarray | None, np.ndarray]:
+    """The path of ``trace_frame`` (if asked for and the frame exists) and the
+    checked camera target (default: halfway between the middle of the traced
+    path and the robot's shoulder)."""
+    tip = None
+    if need_tip and arm.model.existFrame(trace_frame):
+        tip = np.asarray(arm.forward_kinematics(q, frame=trace_frame)[0], dtype=float)
+    if target is None:
+        shoulder = np.array([0.0, 0.0, 0.5])
+        centre = 0.5 * (tip.min(0) + tip.max(0)) if tip is not None else np.array([0.5, 0.0, 0.3])
+        target = 0.5 * (centre + shoulder)
+    target = check_array(target, "target", ndim=1)
+    if target.shape != (3,):
+        raise ValueError(f"target must hold 3 numbers, got shape {target.shape}")
+    return tip, target
+
+
+def _add_links(root: Any, vmodel: Any, placements: np.ndarray, anim: Any) -> None:
+    """The robot's links: geometry in a child node, the animated transform on the parent."""
+    for g, gobj in enumerate(vmodel.geometryObjects):
+        geom, local = _geometry(gobj)
+        colour = _rgb_hex(getattr(gobj, "meshColor", (0.7, 0.7, 0.7, 1.0)))
+        node = root["robot"][gobj.name]
+        node["geometry"].set_object(geom, mg.MeshPhongMaterial(color=colour, reflectivity=0.4))
+        if not np.allclose(local, np.eye(4)):
+            node["geometry"].set_transform(local)
+        node.set_transform(placements[0, g])
+        for f in range(placements.shape[0]):
+            with anim.at_frame(node, f) as frame:
+                frame.set_transform(placements[f, g])
+
+
+def _add_pad(root: Any, pad: Any) -> None:
+    """The writing pad as a thin board whose top face is the pad's plane."""
+    centre, R, width, height = _pad_box(pad)
+    thickness = 0.01
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = centre - 0.5 * (thickness + 0.0005) * R[:, 2]
+    root["pad"].set_object(mg.Box([width, height, thickness]),
+                           mg.MeshLambertMaterial(color=PAD_COLOR))
+    root["pad"].set_transform(T)
+
+
+def _add_ink(root: Any, anim: Any, tip: np.ndarray, idx: np.ndarray, pad: Any, *,
+             contact_tolerance: float, ink_width: float, max_ink_pieces: int) -> None:
+    """The traced path as ink dots appearing piece by piece as the pen moves;
+    with a pad, only where the pen touches it (within ``contact_tolerance``)."""
+    if pad is not None:
+        origin = np.asarray(pad.to_world(np.zeros((1, 2))), dtype=float).reshape(3)
+        normal = np.asarray(pad.normal, dtype=float).reshape(3)
+        normal = normal / np.linalg.norm(normal)
+        touching = np.abs((tip - origin) @ normal) <= contact_tolerance
+        lift = normal * 0.6 * ink_width  # dots rest on the pad, not in it
+    else:
+        touching = np.ones(tip.shape[0], dtype=bool)
+        lift = np.zeros(3)
+    n_frames = idx.size
+    last = float(n_frames - 1)
+    n_pieces = min(max_ink_pieces, n_frames - 1)
+    chunk = np.unique(np.round(np.linspace(0, n_frames - 1, n_pieces + 1)).astype(int))
+    bounds = idx[chunk]
+    rgb = np.array([[(INK_COLOR >> 16) & 255, (INK_COLOR >> 8) & 255, INK_COLOR & 255]],
+                   dtype=np.float32) / 255
+    for k, dots in _ink_pieces(tip + lift, touching, bounds, 0.35 * ink_width):
+        node = root["ink"][f"piece_{k:04d}"]
+        colours = np.tile(rgb, (dots.shape[0], 1))
+        node["dots"].set_object(
+            mg.Points(mg.PointsGeometry(dots.T.astype(np.float32), colours.T),
+                      mg.PointsMaterial(size=ink_width, color=INK_COLOR)))
+        appear = float(chunk[k + 1])
+        with anim.at_frame(node, 0) as frame:
+            frame.set_property("visible", "boolean", False)
+        with anim.at_frame(node, appear) as frame:
+            frame.set_property("visible", "boolean", True)
+        if appear < last:
+            with anim.at_frame(node, last) as frame:
+                frame.set_property("visible", "boolean", True)
 
 
 def _add_pen(vis: Any, root: Any, model: Any, q: np.ndarray, idx: np.ndarray,

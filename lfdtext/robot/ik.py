@@ -12,13 +12,16 @@ gives a smooth joint path.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
+from lfdtext._extras import require
 from lfdtext.robot.model import Arm
 from lfdtext.validation import check_array, check_float, check_int, check_rows
+
+pin = require("pinocchio", "robot")   # an ImportError naming the extra if missing
 
 
 __all__ = ["IKError", "inverse_kinematics", "READY"]
@@ -126,6 +129,71 @@ def inverse_kinematics(
     n, nq = P.shape[0], arm.nq
     frame = arm.tool_frame if frame is None else frame
     fid = arm.frame_id(frame)
+    Rt, Zt, Qp = _orientation_targets(orientations, axes, posture, n, nq)
+    opts = _Settings(
+        posture_gain=check_float(posture_gain, "posture_gain", minimum=0.0),
+        limit_gain=check_float(limit_gain, "limit_gain", minimum=0.0),
+        limit_margin=check_float(limit_margin, "limit_margin", minimum=0.0),
+        damping=check_float(damping, "damping", minimum=0.0),
+        tol=check_float(tol, "tol", minimum=0.0, strict_minimum=True),
+        rot_tol=check_float(rot_tol, "rot_tol", minimum=0.0, strict_minimum=True),
+        max_iter=check_int(max_iter, "max_iter", minimum=1),
+        max_step=check_float(max_step, "max_step", minimum=0.0, strict_minimum=True),
+    )
+    lo = arm.lower + opts.limit_margin
+    hi = arm.upper - opts.limit_margin
+    if np.any(lo >= hi):
+        raise ValueError("limit_margin is larger than half a joint range")
+    if q0 is None:
+        q = np.clip(READY, lo, hi)
+    else:
+        q = check_array(q0, "q0", ndim=1)
+        if q.shape != (nq,):
+            raise ValueError(f"q0 must have {nq} entries, got shape {q.shape}")
+        q = np.clip(q, lo, hi)
+
+    n_rows = 3 + (3 if (Rt is not None or Zt is not None) else 0)
+    out = np.empty((n, nq))
+    errors = np.empty(n)
+    e = np.empty(n_rows)
+    J = np.empty((n_rows, nq))
+    for i in range(n):
+        q, err_p, err_r = _solve_point(
+            arm, fid, q, P[i], None if Rt is None else Rt[i], None if Zt is None else Zt[i],
+            None if Qp is None else Qp[i], opts, (lo, hi), e, J)
+        if not (err_p <= opts.tol and err_r <= opts.rot_tol):
+            what = f"position error {err_p:.3g} m" + (
+                f", orientation error {err_r:.3g} rad" if n_rows == 6 else "")
+            raise IKError(
+                f"positions[{i}] is unreachable for frame {frame!r}: {what} after "
+                f"{opts.max_iter} iterations (target {np.round(P[i], 4).tolist()})",
+                index=i, error=err_p,
+            )
+        out[i] = q
+        errors[i] = err_p
+    if single:
+        return (out[0], errors[:1]) if return_errors else out[0]
+    return (out, errors) if return_errors else out
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """The checked options of :func:`inverse_kinematics`."""
+
+    posture_gain: float
+    limit_gain: float
+    limit_margin: float
+    damping: float
+    tol: float
+    rot_tol: float
+    max_iter: int
+    max_step: float
+
+
+def _orientation_targets(orientations: Any, axes: Any, posture: Any, n: int, nq: int
+                         ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+    """The checked rotation targets (N, 3, 3), unit axis targets (N, 3) and
+    postures (N, nq) of :func:`inverse_kinematics`, each ``None`` if not given."""
     if orientations is not None and axes is not None:
         raise ValueError("orientations and axes cannot both be given")
     Rt = _targets(orientations, "orientations", n, (3, 3))
@@ -139,103 +207,87 @@ def inverse_kinematics(
         if np.any(norms < 1e-12):
             raise ValueError("axes must be non-zero vectors")
         Zt = Zt / norms[:, None]
-    Qp = _targets(posture, "posture", n, (nq,))
-    posture_gain = check_float(posture_gain, "posture_gain", minimum=0.0)
-    limit_gain = check_float(limit_gain, "limit_gain", minimum=0.0)
-    limit_margin = check_float(limit_margin, "limit_margin", minimum=0.0)
-    damping = check_float(damping, "damping", minimum=0.0)
-    tol = check_float(tol, "tol", minimum=0.0, strict_minimum=True)
-    rot_tol = check_float(rot_tol, "rot_tol", minimum=0.0, strict_minimum=True)
-    max_iter = check_int(max_iter, "max_iter", minimum=1)
-    max_step = check_float(max_step, "max_step", minimum=0.0, strict_minimum=True)
+    return Rt, Zt, _targets(posture, "posture", n, (nq,))
 
-    lo = arm.lower + limit_margin
-    hi = arm.upper - limit_margin
-    if np.any(lo >= hi):
-        raise ValueError("limit_margin is larger than half a joint range")
-    if q0 is None:
-        q = np.clip(READY, lo, hi)
-    else:
-        q = check_array(q0, "q0", ndim=1)
-        if q.shape != (nq,):
-            raise ValueError(f"q0 must have {nq} entries, got shape {q.shape}")
-        q = np.clip(q, lo, hi)
 
-    band = 0.1 * (arm.upper - arm.lower)
+def _axis_error(z: np.ndarray, zt: np.ndarray, Jw: np.ndarray, e: np.ndarray,
+                J: np.ndarray) -> float:
+    """Rotation error of the frame's z axis ``z`` to the target axis ``zt``.
+
+    Writes the rotation vector turning ``z`` onto ``zt`` into ``e`` and the
+    angular Jacobian ``Jw`` less its spin about ``z`` (which does not move
+    the axis) into ``J``; returns the angle between the axes.
+    """
+    e[0] = z[1] * zt[2] - z[2] * zt[1]  # z x z_target: the axis's rotation error
+    e[1] = z[2] * zt[0] - z[0] * zt[2]
+    e[2] = z[0] * zt[1] - z[1] * zt[0]
+    J[:] = Jw - z[:, None] * (z @ Jw)
+    sin_a = float(np.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2))
+    err_r = float(np.arctan2(sin_a, z @ zt))  # angle between the axes
+    if sin_a > 1e-12:
+        e *= err_r / sin_a  # rotation vector of that angle
+    elif err_r > 1.0:  # exactly opposite: turn about any perpendicular axis
+        perp = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e[:] = np.pi * perp / np.linalg.norm(perp)
+    return err_r
+
+
+def _task_error(arm: "Arm", fid: int, q: np.ndarray, target: np.ndarray,
+                R_target: np.ndarray | None, z_target: np.ndarray | None, e: np.ndarray,
+                J: np.ndarray) -> tuple[float, float]:
+    """Task error ``e`` and Jacobian ``J`` of frame ``fid`` at ``q`` (written in
+    place), and the position (m) and orientation (rad) errors."""
     model, data = arm.model, arm.data
-    lam2 = damping * damping
-    n_rows = 3 + (3 if (Rt is not None or Zt is not None) else 0)
-    eye_q = np.eye(nq)
-    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    use_null = Qp is not None and posture_gain > 0
-    out = np.empty((n, nq))
-    errors = np.empty(n)
-    e = np.empty(n_rows)
-    J = np.empty((n_rows, nq))
+    pin.computeJointJacobians(model, data, q)
+    oMf = pin.updateFramePlacement(model, data, fid)
+    e[:3] = target - oMf.translation
+    Jf = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    J[:3] = Jf[:3]
+    err_p = float(np.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2))
+    err_r = 0.0
+    if R_target is not None:
+        e[3:] = pin.log3(R_target @ oMf.rotation.T)
+        J[3:] = Jf[3:]
+        err_r = float(np.linalg.norm(e[3:]))
+    elif z_target is not None:
+        err_r = _axis_error(oMf.rotation[:, 2], z_target, Jf[3:], e[3:], J[3:])
+    return err_p, err_r
 
-    for i in range(n):
-        target = P[i]
-        for it in range(max_iter + 1):
-            pin.computeJointJacobians(model, data, q)
-            oMf = pin.updateFramePlacement(model, data, fid)
-            e[:3] = target - oMf.translation
-            Jf = pin.getFrameJacobian(model, data, fid, LWA)
-            J[:3] = Jf[:3]
-            err_p = float(np.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2))
-            err_r = 0.0
-            if Rt is not None:
-                e[3:] = pin.log3(Rt[i] @ oMf.rotation.T)
-                J[3:] = Jf[3:]
-                err_r = float(np.linalg.norm(e[3:]))
-            elif Zt is not None:
-                z = oMf.rotation[:, 2]
-                zt = Zt[i]
-                e[3] = z[1] * zt[2] - z[2] * zt[1]  # z x z_target: the axis's rotation error
-                e[4] = z[2] * zt[0] - z[0] * zt[2]
-                e[5] = z[0] * zt[1] - z[1] * zt[0]
-                # only rotations moving the z axis count: drop the spin about z
-                Jw = Jf[3:]
-                J[3:] = Jw - z[:, None] * (z @ Jw)
-                sin_a = float(np.sqrt(e[3] ** 2 + e[4] ** 2 + e[5] ** 2))
-                err_r = float(np.arctan2(sin_a, z @ zt))  # angle between the axes
-                if sin_a > 1e-12:
-                    e[3:] *= err_r / sin_a  # rotation vector of that angle
-                elif err_r > 1.0:  # exactly opposite: turn about any perpendicular axis
-                    perp = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
-                    e[3:] = np.pi * perp / np.linalg.norm(perp)
-            limit_push = np.maximum(band - (q - arm.lower), 0.0) - np.maximum(
-                band - (arm.upper - q), 0.0)
-            # secondary (null-space) terms act once per point, at its first
-            # iteration; the following pure least-squares steps then remove the
-            # small task error they leak through the damped projector
-            secondary_now = it == 0 and (use_null or (limit_gain > 0 and np.any(limit_push)))
-            if err_p <= tol and err_r <= rot_tol and not secondary_now:
-                break
-            if it == max_iter:
-                break
-            JJt = J @ J.T
-            JJt[np.diag_indices(n_rows)] += lam2
-            W = np.linalg.solve(JJt, np.column_stack([e, J]))  # (J J^T + l^2 I)^-1 [e, J]
-            dq = J.T @ W[:, 0]
-            if secondary_now:
-                secondary = limit_gain * limit_push
-                if use_null:
-                    secondary = secondary + posture_gain * (Qp[i] - q)
-                dq += (eye_q - J.T @ W[:, 1:]) @ secondary
-            step = np.max(np.abs(dq))
-            if step > max_step:
-                dq *= max_step / step
-            q = np.minimum(np.maximum(q + dq, lo), hi)
-        if not (err_p <= tol and err_r <= rot_tol):
-            what = f"position error {err_p:.3g} m" + (
-                f", orientation error {err_r:.3g} rad" if n_rows == 6 else "")
-            raise IKError(
-                f"positions[{i}] is unreachable for frame {frame!r}: {what} after "
-                f"{max_iter} iterations (target {np.round(target, 4).tolist()})",
-                index=i, error=err_p,
-            )
-        out[i] = q
-        errors[i] = err_p
-    if single:
-        return (out[0], errors[:1]) if return_errors else out[0]
-    return (out, errors) if return_errors else out
+
+def _solve_point(arm: "Arm", fid: int, q: np.ndarray, target: np.ndarray,
+                 R_target: np.ndarray | None, z_target: np.ndarray | None,
+                 posture: np.ndarray | None, opts: _Settings,
+                 limits: tuple[np.ndarray, np.ndarray], e: np.ndarray, J: np.ndarray
+                 ) -> tuple[np.ndarray, float, float]:
+    """Damped least-squares iterations from ``q`` onto one target; returns the
+    configuration and its position and orientation errors."""
+    lo, hi = limits
+    band = 0.1 * (arm.upper - arm.lower)
+    lam2 = opts.damping * opts.damping
+    use_null = posture is not None and opts.posture_gain > 0
+    for it in range(opts.max_iter + 1):
+        err_p, err_r = _task_error(arm, fid, q, target, R_target, z_target, e, J)
+        limit_push = np.maximum(band - (q - arm.lower), 0.0) - np.maximum(
+            band - (arm.upper - q), 0.0)
+        # secondary (null-space) terms act once per point, at its first
+        # iteration; the following pure least-squares steps then remove the
+        # small task error they leak through the damped projector
+        secondary_now = it == 0 and (use_null or (opts.limit_gain > 0 and np.any(limit_push)))
+        if err_p <= opts.tol and err_r <= opts.rot_tol and not secondary_now:
+            break
+        if it == opts.max_iter:
+            break
+        JJt = J @ J.T
+        JJt[np.diag_indices(J.shape[0])] += lam2
+        W = np.linalg.solve(JJt, np.column_stack([e, J]))  # (J J^T + l^2 I)^-1 [e, J]
+        dq = J.T @ W[:, 0]
+        if secondary_now:
+            secondary = opts.limit_gain * limit_push
+            if use_null:
+                secondary = secondary + opts.posture_gain * (posture - q)
+            dq += (np.eye(q.size) - J.T @ W[:, 1:]) @ secondary
+        step = np.max(np.abs(dq))
+        if step > opts.max_step:
+            dq *= opts.max_step / step
+        q = np.minimum(np.maximum(q + dq, lo), hi)
+    return q, err_p, err_r

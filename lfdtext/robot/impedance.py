@@ -52,12 +52,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")   # as lfdtext.robot.simulation, befor
 from dataclasses import dataclass, field  # noqa: E402
 from typing import Any  # noqa: E402
 
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from lfdtext._extras import require  # noqa: E402
 from lfdtext.robot.model import FLANGE_FRAME, TOOL_FRAME  # noqa: E402
 from lfdtext.robot.simulation import MujocoArm  # noqa: E402
 from lfdtext.validation import check_array, check_float  # noqa: E402
+
+mujoco = require("mujoco", "robot")   # an ImportError naming the extra if missing
 
 __all__ = ["CartesianImpedance", "ImpedanceResult"]
 
@@ -254,9 +256,34 @@ class CartesianImpedance:
         Implements Eq. (1) of :mod:`lfdtext.robot.impedance`; book: chapter
         *Dynamical systems from GMR: DS-GMR*, eq. (eq-ds-impedance).
         """
-        k_r, zeta_r, k_n, d_n = self._check_params()
+        gains = self._check_params()
         sim = self.sim
         m, d, nq = sim.model, sim.data, sim.nq
+        tr, X, Kp, Kv, V, A = self._reference(t, path, stiffness, damping, velocity,
+                                              acceleration)
+        q0, qp, F, (w0, w1) = _check_loads(q_init, posture, force, window, nq)
+        ts, (Xs, Vs, Kps, Kvs, As) = _physics_rate(
+            tr, float(m.opt.timestep), X, V, np.asarray(Kp), np.asarray(Kv), A)
+        on = (ts >= w0) & (ts < w1)
+
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = q0
+        mujoco.mj_forward(m, d)
+        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, TOOL_FRAME)
+        R_des = d.site_xmat[site].reshape(3, 3).copy() if orientation is None else \
+            check_array(orientation, "orientation", ndim=2, n_columns=3)
+        if R_des.shape != (3, 3) or not np.allclose(R_des.T @ R_des, np.eye(3), atol=1e-6) \
+                or np.linalg.det(R_des) < 0:
+            raise ValueError("orientation must be a 3 x 3 rotation matrix")
+        logs = _run_impedance(sim, gains, ts, (Xs, Vs, Kps, Kvs, As), on, F, R_des, qp)
+        d.xfrc_applied[:] = 0.0
+        return ImpedanceResult(t=ts, x_ref=Xs, **logs,
+                               extra={"orientation": R_des, "posture": qp})
+
+    def _reference(self, t: Any, path: Any, stiffness: Any, damping: Any, velocity: Any,
+                   acceleration: Any) -> tuple:
+        """The checked reference of :meth:`simulate`: times, path, gains, velocity
+        and acceleration (``None`` without feed-forward)."""
         tr = check_array(t, "t", ndim=1, min_rows=2)
         if np.any(np.diff(tr) <= 0):
             raise ValueError("t must be strictly increasing")
@@ -275,99 +302,108 @@ class CartesianImpedance:
         for name, arr in (("velocity", V), ("acceleration", A)):
             if arr is not None and arr.shape[0] != T:
                 raise ValueError(f"{name} must have {T} rows (one per time), got {arr.shape[0]}")
-        q0 = check_array(q_init, "q_init", ndim=1)
-        if q0.shape != (nq,):
-            raise ValueError(f"q_init must have {nq} entries, got shape {q0.shape}")
-        qp = q0.copy() if posture is None else check_array(posture, "posture", ndim=1)
-        if qp.shape != (nq,):
-            raise ValueError(f"posture must have {nq} entries, got shape {qp.shape}")
-        F = np.zeros(3) if force is None else check_array(force, "force", ndim=1)
-        if F.shape != (3,):
-            raise ValueError(f"force must have 3 entries, got shape {F.shape}")
-        if window is None:
-            w0, w1 = -np.inf, np.inf
-        else:
-            w = np.asarray(window, dtype=float)
-            if w.shape != (2,) or np.isnan(w).any() or not w[0] < w[1]:
-                raise ValueError(f"window must be two times (start, stop) with start < stop, "
-                                 f"got {window!r}")
-            w0, w1 = float(w[0]), float(w[1])
+        return tr, X, Kp, Kv, V, A
 
-        # reference at the physics rate
-        dt = float(m.opt.timestep)
-        n = int(np.ceil((tr[-1] - tr[0]) / dt - 1e-9)) + 1       # the last step covers t[-1]
-        ts = tr[0] + dt * np.arange(n)
-        j = np.clip(np.searchsorted(tr, ts, side="right") - 1, 0, T - 2)
-        a = np.clip((ts - tr[j]) / (tr[j + 1] - tr[j]), 0.0, 1.0)
 
-        def lerp(Z):
-            shape = (-1,) + (1,) * (Z.ndim - 1)
-            return (1 - a).reshape(shape) * Z[j] + a.reshape(shape) * Z[j + 1]
+def _check_loads(q_init: Any, posture: Any, force: Any, window: Any, nq: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
+    """The checked start, null-space posture, external force and its time
+    window of :meth:`CartesianImpedance.simulate`."""
+    q0 = check_array(q_init, "q_init", ndim=1)
+    if q0.shape != (nq,):
+        raise ValueError(f"q_init must have {nq} entries, got shape {q0.shape}")
+    qp = q0.copy() if posture is None else check_array(posture, "posture", ndim=1)
+    if qp.shape != (nq,):
+        raise ValueError(f"posture must have {nq} entries, got shape {qp.shape}")
+    F = np.zeros(3) if force is None else check_array(force, "force", ndim=1)
+    if F.shape != (3,):
+        raise ValueError(f"force must have 3 entries, got shape {F.shape}")
+    if window is None:
+        return q0, qp, F, (-np.inf, np.inf)
+    w = np.asarray(window, dtype=float)
+    if w.shape != (2,) or np.isnan(w).any() or not w[0] < w[1]:
+        raise ValueError(f"window must be two times (start, stop) with start < stop, "
+                         f"got {window!r}")
+    return q0, qp, F, (float(w[0]), float(w[1]))
 
-        Xs, Vs, Kps, Kvs = lerp(X), lerp(V), lerp(np.asarray(Kp)), lerp(np.asarray(Kv))
-        As = lerp(A) if A is not None else None
-        on = (ts >= w0) & (ts < w1)
 
-        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, TOOL_FRAME)
-        body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, FLANGE_FRAME)
-        lim = sim.arm.effort_limit
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = q0
-        mujoco.mj_forward(m, d)
-        R_des = d.site_xmat[site].reshape(3, 3).copy() if orientation is None else \
-            check_array(orientation, "orientation", ndim=2, n_columns=3)
-        if R_des.shape != (3, 3) or not np.allclose(R_des.T @ R_des, np.eye(3), atol=1e-6) \
-                or np.linalg.det(R_des) < 0:
-            raise ValueError("orientation must be a 3 x 3 rotation matrix")
+def _physics_rate(tr: np.ndarray, dt: float, *series: np.ndarray | None
+                  ) -> tuple[np.ndarray, list]:
+    """Times every ``dt`` from ``tr[0]`` until ``tr[-1]`` is covered, and each
+    of ``series`` (rows at ``tr``; ``None`` passes through) linearly
+    interpolated at them."""
+    T = tr.size
+    n = int(np.ceil((tr[-1] - tr[0]) / dt - 1e-9)) + 1       # the last step covers t[-1]
+    ts = tr[0] + dt * np.arange(n)
+    j = np.clip(np.searchsorted(tr, ts, side="right") - 1, 0, T - 2)
+    a = np.clip((ts - tr[j]) / (tr[j + 1] - tr[j]), 0.0, 1.0)
 
-        x_log = np.empty((n, 3))
-        q_log = np.empty((n, nq))
-        v_log = np.empty((n, nq))
-        tau_log = np.empty((n, nq))
-        f_log = np.zeros((n, 3))
-        rot_log = np.empty(n)
-        J = np.zeros((6, nq))
-        Jp, Jr = J[:3], J[3:]                                     # views, C-contiguous
-        MinvJ = np.empty((6, nq))
-        sk = np.sqrt(k_r)
-        for i in range(n):
-            mujoco.mj_step1(m, d)           # kinematics, inertia, bias forces at (q, qdot)
-            q, qd = d.qpos, d.qvel
-            x = d.site_xpos[site]
-            R = d.site_xmat[site].reshape(3, 3)
-            mujoco.mj_jacSite(m, d, Jp, Jr, site)
-            mujoco.mj_solveM(m, d, MinvJ, J)                      # rows of (M^-1 J^T)^T
-            Ainv = J @ MinvJ.T                                    # J M^-1 J^T
-            Lam = np.linalg.inv(Ainv)                             # operational-space inertia
-            xd = Jp @ qd
-            w = Jr @ qd
-            e_r = _rotation_error(R_des, R)
-            lr, Ur = np.linalg.eigh(np.linalg.inv(Ainv[3:, 3:]))
-            D_r = 2.0 * zeta_r * sk * (Ur * np.sqrt(np.maximum(lr, 0.0))) @ Ur.T
-            wrench = np.concatenate([Kps[i] @ (Xs[i] - x) + Kvs[i] @ (Vs[i] - xd),
-                                     k_r * e_r - D_r @ w])
-            if As is not None:
-                wrench += Lam[:, :3] @ As[i]
-            tau0 = k_n * (qp - q) - d_n * qd
-            null = tau0 - J.T @ (Lam @ (MinvJ @ tau0))            # N^T tau_0
-            tau = J.T @ wrench + null + d.qfrc_bias
-            np.clip(tau, -lim, lim, out=tau)
-            d.qfrc_applied[:] = tau
-            d.xfrc_applied[:] = 0.0
-            if on[i]:
-                d.xfrc_applied[body, :3] = F
-                d.xfrc_applied[body, 3:] = _cross(x - d.xipos[body], F)
-                f_log[i] = F
-            x_log[i] = x
-            q_log[i] = q
-            v_log[i] = qd
-            tau_log[i] = tau
-            rot_log[i] = np.arcsin(min(np.linalg.norm(e_r), 1.0))
-            mujoco.mj_step2(m, d)
-            if not np.all(np.isfinite(d.qpos)):
-                raise RuntimeError(f"simulation diverged at t = {ts[i]:.3f} s; lower the "
-                                   "gains or the time step")
+    def lerp(Z):
+        shape = (-1,) + (1,) * (Z.ndim - 1)
+        return (1 - a).reshape(shape) * Z[j] + a.reshape(shape) * Z[j + 1]
+
+    return ts, [None if Z is None else lerp(Z) for Z in series]
+
+
+def _run_impedance(sim: MujocoArm, gains: tuple[float, float, float, float], ts: np.ndarray,
+                   ref: tuple, on: np.ndarray, F: np.ndarray, R_des: np.ndarray,
+                   qp: np.ndarray) -> dict:
+    """Step the simulation under the impedance law (1) along the reference
+    ``ref = (x*, xdot*, K_P, K_V, xddot* or None)`` at the times ``ts``;
+    returns the logs, as :class:`ImpedanceResult` fields."""
+    k_r, zeta_r, k_n, d_n = gains
+    Xs, Vs, Kps, Kvs, As = ref
+    m, d, nq = sim.model, sim.data, sim.nq
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, TOOL_FRAME)
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, FLANGE_FRAME)
+    lim = sim.arm.effort_limit
+    n = ts.size
+    x_log = np.empty((n, 3))
+    q_log = np.empty((n, nq))
+    v_log = np.empty((n, nq))
+    tau_log = np.empty((n, nq))
+    f_log = np.zeros((n, 3))
+    rot_log = np.empty(n)
+    J = np.zeros((6, nq))
+    Jp, Jr = J[:3], J[3:]                                     # views, C-contiguous
+    MinvJ = np.empty((6, nq))
+    sk = np.sqrt(k_r)
+    for i in range(n):
+        mujoco.mj_step1(m, d)           # kinematics, inertia, bias forces at (q, qdot)
+        q, qd = d.qpos, d.qvel
+        x = d.site_xpos[site]
+        R = d.site_xmat[site].reshape(3, 3)
+        mujoco.mj_jacSite(m, d, Jp, Jr, site)
+        mujoco.mj_solveM(m, d, MinvJ, J)                      # rows of (M^-1 J^T)^T
+        Ainv = J @ MinvJ.T                                    # J M^-1 J^T
+        Lam = np.linalg.inv(Ainv)                             # operational-space inertia
+        xd = Jp @ qd
+        w = Jr @ qd
+        e_r = _rotation_error(R_des, R)
+        lr, Ur = np.linalg.eigh(np.linalg.inv(Ainv[3:, 3:]))
+        D_r = 2.0 * zeta_r * sk * (Ur * np.sqrt(np.maximum(lr, 0.0))) @ Ur.T
+        wrench = np.concatenate([Kps[i] @ (Xs[i] - x) + Kvs[i] @ (Vs[i] - xd),
+                                 k_r * e_r - D_r @ w])
+        if As is not None:
+            wrench += Lam[:, :3] @ As[i]
+        tau0 = k_n * (qp - q) - d_n * qd
+        null = tau0 - J.T @ (Lam @ (MinvJ @ tau0))            # N^T tau_0
+        tau = J.T @ wrench + null + d.qfrc_bias
+        np.clip(tau, -lim, lim, out=tau)
+        d.qfrc_applied[:] = tau
         d.xfrc_applied[:] = 0.0
-        return ImpedanceResult(t=ts, x=x_log, x_ref=Xs, q=q_log, v=v_log, tau=tau_log,
-                               force=f_log, orientation_error=rot_log,
-                               extra={"orientation": R_des, "posture": qp})
+        if on[i]:
+            d.xfrc_applied[body, :3] = F
+            d.xfrc_applied[body, 3:] = _cross(x - d.xipos[body], F)
+            f_log[i] = F
+        x_log[i] = x
+        q_log[i] = q
+        v_log[i] = qd
+        tau_log[i] = tau
+        rot_log[i] = np.arcsin(min(np.linalg.norm(e_r), 1.0))
+        mujoco.mj_step2(m, d)
+        if not np.all(np.isfinite(d.qpos)):
+            raise RuntimeError(f"simulation diverged at t = {ts[i]:.3f} s; lower the "
+                               "gains or the time step")
+    return {"x": x_log, "q": q_log, "v": v_log, "tau": tau_log, "force": f_log,
+            "orientation_error": rot_log}

@@ -12,11 +12,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
+from lfdtext._extras import require
 from lfdtext.datasets import iiwa_model_dir, iiwa_urdf_path
 from lfdtext.validation import (check_float, check_per_joint, check_random_state,
                                 check_rows)
+
+pin = require("pinocchio", "robot")   # an ImportError naming the extra if missing
 
 __all__ = ["Arm", "iiwa", "DEFAULT_COULOMB", "FLANGE_FRAME", "TOOL_FRAME"]
 

@@ -22,13 +22,15 @@ from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any, Callable  # noqa: E402
 
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from lfdtext._extras import require  # noqa: E402
 from lfdtext.robot.model import FLANGE_FRAME, TOOL_FRAME, Arm, iiwa  # noqa: E402
 from lfdtext.robot.workspace import WritingPad  # noqa: E402
 from lfdtext.validation import (  # noqa: E402
     check_array, check_float, check_int, check_per_joint, check_rows)
+
+mujoco = require("mujoco", "robot")   # an ImportError naming the extra if missing
 
 __all__ = ["MujocoArm", "TrackingResult", "DEFAULT_KP", "DEFAULT_KD"]
 
@@ -338,6 +340,44 @@ class MujocoArm:
         equation (eq-mt-ctc) in chapter *Multi-task GP regression for inverse
         dynamics*.
         """
+        t, n_sub, Qr, Vr, Ar = self._tracking_reference(t, q_ref, v_ref, a_ref)
+        T = t.shape[0]
+        kp = check_per_joint(DEFAULT_KP if kp is None else kp, "kp", self.nq)
+        kd = check_per_joint(DEFAULT_KD if kd is None else kd, "kd", self.nq)
+        if feedforward is not None and not callable(feedforward):
+            raise TypeError("feedforward must be callable or None")
+        if feedforward_input not in ("reference", "measured"):
+            raise ValueError(f"feedforward_input must be 'reference' or 'measured', "
+                             f"got {feedforward_input!r}")
+        ff = np.zeros((T, self.nq))
+        if feedforward is not None and feedforward_input == "reference":
+            ff = np.asarray(feedforward(Qr.copy(), Vr.copy(), Ar.copy()), dtype=float)
+            if ff.shape != (T, self.nq) or not np.all(np.isfinite(ff)):
+                raise ValueError(f"feedforward must return finite torques of shape "
+                                 f"{(T, self.nq)}, got {ff.shape}")
+        measured = feedforward if feedforward_input == "measured" else None
+
+        q0 = Qr[0] if q_init is None else check_array(q_init, "q_init", ndim=1)
+        v0 = Vr[0] if v_init is None else check_array(v_init, "v_init", ndim=1)
+        if q0.shape != (self.nq,) or v0.shape != (self.nq,):
+            raise ValueError(f"q_init and v_init must have {self.nq} entries")
+
+        # reference at physics rate: linear interpolation between samples
+        frac = (np.arange(n_sub) / n_sub)[None, :, None]  # (1, n_sub, 1)
+        nxt_q = np.vstack([Qr[1:], Qr[-1:]])
+        nxt_v = np.vstack([Vr[1:], Vr[-1:]])
+        Qf = (Qr[:, None, :] * (1 - frac) + nxt_q[:, None, :] * frac).reshape(-1, self.nq)
+        Vf = (Vr[:, None, :] * (1 - frac) + nxt_v[:, None, :] * frac).reshape(-1, self.nq)
+        q_log, v_log, tau_log = self._run_tracking(t, n_sub, Qf, Vf, Ar, kp, kd, ff, measured,
+                                                   q0, v0)
+        ee_ref = self.arm.forward_kinematics(Qr)[0]
+        ee = self.arm.forward_kinematics(q_log)[0]
+        return TrackingResult(t=t, q=q_log, v=v_log, tau=tau_log, feedforward=ff, q_ref=Qr,
+                              ee=ee, ee_ref=ee_ref, extra={"kp": kp, "kd": kd, "n_sub": n_sub})
+
+    def _tracking_reference(self, t: Any, q_ref: Any, v_ref: Any, a_ref: Any) -> tuple:
+        """The checked reference of :meth:`track`: times, physics steps per
+        sample, and positions, velocities and accelerations (T, nq)."""
         t = check_array(t, "t", ndim=1, min_rows=2)
         T = t.shape[0]
         dt_ref = float(t[1] - t[0])
@@ -361,39 +401,22 @@ class MujocoArm:
         for name, arr in (("v_ref", Vr), ("a_ref", Ar)):
             if arr.shape[0] != T:
                 raise ValueError(f"{name} must have {T} rows (one per time), got {arr.shape[0]}")
-        kp = check_per_joint(DEFAULT_KP if kp is None else kp, "kp", self.nq)
-        kd = check_per_joint(DEFAULT_KD if kd is None else kd, "kd", self.nq)
-        if feedforward is not None and not callable(feedforward):
-            raise TypeError("feedforward must be callable or None")
-        if feedforward_input not in ("reference", "measured"):
-            raise ValueError(f"feedforward_input must be 'reference' or 'measured', "
-                             f"got {feedforward_input!r}")
-        ff = np.zeros((T, self.nq))
-        if feedforward is not None and feedforward_input == "reference":
-            ff = np.asarray(feedforward(Qr.copy(), Vr.copy(), Ar.copy()), dtype=float)
-            if ff.shape != (T, self.nq) or not np.all(np.isfinite(ff)):
-                raise ValueError(f"feedforward must return finite torques of shape "
-                                 f"{(T, self.nq)}, got {ff.shape}")
-        per_step_ff = feedforward is not None and feedforward_input == "measured"
+        return t, n_sub, Qr, Vr, Ar
 
-        q0 = Qr[0] if q_init is None else check_array(q_init, "q_init", ndim=1)
-        v0 = Vr[0] if v_init is None else check_array(v_init, "v_init", ndim=1)
-        if q0.shape != (self.nq,) or v0.shape != (self.nq,):
-            raise ValueError(f"q_init and v_init must have {self.nq} entries")
-
-        # reference at physics rate: linear interpolation between samples
-        frac = (np.arange(n_sub) / n_sub)[None, :, None]  # (1, n_sub, 1)
-        nxt_q = np.vstack([Qr[1:], Qr[-1:]])
-        nxt_v = np.vstack([Vr[1:], Vr[-1:]])
-        Qf = (Qr[:, None, :] * (1 - frac) + nxt_q[:, None, :] * frac).reshape(-1, self.nq)
-        Vf = (Vr[:, None, :] * (1 - frac) + nxt_v[:, None, :] * frac).reshape(-1, self.nq)
-
+    def _run_tracking(self, t: np.ndarray, n_sub: int, Qf: np.ndarray, Vf: np.ndarray,
+                      Ar: np.ndarray, kp: np.ndarray, kd: np.ndarray, ff: np.ndarray,
+                      measured: Callable | None, q0: np.ndarray, v0: np.ndarray) -> tuple:
+        """Step the PD law plus feed-forward ``ff`` (filled in per sample by
+        ``measured`` when given) from ``(q0, v0)`` along the physics-rate
+        reference ``(Qf, Vf)``; returns the logged positions, velocities and
+        torques, one row per reference sample."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:] = q0
         d.qvel[:] = v0
         mujoco.mj_forward(m, d)
         lim = self.arm.effort_limit
+        T = t.shape[0]
         q_log = np.empty((T, self.nq))
         v_log = np.empty((T, self.nq))
         tau_log = np.empty((T, self.nq))
@@ -401,9 +424,9 @@ class MujocoArm:
         for i in range(T):
             q_log[i] = d.qpos
             v_log[i] = d.qvel
-            if per_step_ff:
-                f = np.asarray(feedforward(d.qpos[None, :].copy(), d.qvel[None, :].copy(),
-                                           Ar[i:i + 1].copy()), dtype=float).reshape(-1)
+            if measured is not None:
+                f = np.asarray(measured(d.qpos[None, :].copy(), d.qvel[None, :].copy(),
+                                        Ar[i:i + 1].copy()), dtype=float).reshape(-1)
                 if f.shape != (self.nq,) or not np.all(np.isfinite(f)):
                     raise ValueError("feedforward must return finite torques of shape (1, nq)")
                 ff[i] = f
@@ -419,10 +442,7 @@ class MujocoArm:
             if not np.all(np.isfinite(d.qpos)):
                 raise RuntimeError(f"simulation diverged at t = {t[i]:.3f} s; lower the gains "
                                    "or the time step")
-        ee_ref = self.arm.forward_kinematics(Qr)[0]
-        ee = self.arm.forward_kinematics(q_log)[0]
-        return TrackingResult(t=t, q=q_log, v=v_log, tau=tau_log, feedforward=ff, q_ref=Qr,
-                              ee=ee, ee_ref=ee_ref, extra={"kp": kp, "kd": kd, "n_sub": n_sub})
+        return q_log, v_log, tau_log
 
     # ------------------------------------------------------------- rendering
     def render(self, q: Any, width: int = 640, height: int = 480, *,

@@ -10,7 +10,9 @@ the timing: the arm visits the same configurations in the same order.
 * :func:`time_scale` slows the path down where it would exceed them (a
   path-speed profile, or each piece between pauses as a whole), never speeds
   it up, and samples the result at a fixed rate;
-* :func:`save_trajectory` writes a CSV file and a JSON file of its metadata;
+* :func:`save_trajectory` writes a CSV file and a JSON file of its metadata
+  (:func:`write_trajectory_rows` and :func:`trajectory_metadata` write a long
+  trajectory part by part);
 * :func:`plot_joint_speeds` draws the joint speeds and accelerations against
   the limits (matplotlib is imported only when it is called).
 
@@ -27,21 +29,26 @@ References
 """
 from __future__ import annotations
 
+import io
 import json
 import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from lfdtext import __version__
+from lfdtext._extras import require
+from lfdtext.persistence import atomic_write
 from lfdtext.robot.model import Arm, iiwa
-from lfdtext.validation import check_array, check_float, check_per_joint
+from lfdtext.validation import check_array, check_float, check_int, check_per_joint
 
-__all__ = ["IIWA_DATASHEET", "JointLimits", "identify_variant", "iiwa_limits",
-           "TimedTrajectory", "time_scale", "save_trajectory", "plot_joint_speeds"]
+pin = require("pinocchio", "robot")   # an ImportError naming the extra if missing
+
+__all__ = ["IIWA_DATASHEET", "MAX_SAMPLES", "JointLimits", "identify_variant", "iiwa_limits",
+           "TimedTrajectory", "time_scale", "binding_limit", "trajectory_header", "time_digits",
+           "write_trajectory_rows", "trajectory_metadata", "save_trajectory", "plot_joint_speeds"]
 
 #: Axis data of the two LBR iiwa variants from KUKA's data sheet: the distances (m)
 #: base to axis 2, axis 2 to 4 and axis 4 to 6, range of motion (deg, +/-), speed with
@@ -60,6 +67,10 @@ IIWA_DATASHEET = {
         "torque_nm": (176.0, 176.0, 110.0, 110.0, 110.0, 40.0, 40.0),
     },
 }
+
+#: Most samples :func:`time_scale` returns by default: 5,000,000 samples of the seven
+#: joints' positions, velocities and accelerations are about 0.9 GB (14 h at 100 Hz).
+MAX_SAMPLES = 5_000_000
 
 
 @dataclass(frozen=True)
@@ -245,10 +256,7 @@ class TimedTrajectory:
 
     def binding(self) -> tuple[int, str]:
         """The joint (0-based) that comes closest to a limit, and which limit (``"velocity"``/``"acceleration"``)."""
-        rv, ra = self.peak_ratios()
-        if rv.max() >= ra.max():
-            return int(np.argmax(rv)), "velocity"
-        return int(np.argmax(ra)), "acceleration"
+        return binding_limit(*self.peak_ratios())
 
 
 def _rest_runs(q: np.ndarray, tol: float) -> list[tuple[int, int, bool]]:
@@ -362,20 +370,93 @@ def _peak_ratio(cs: CubicSpline, timing: "_Profile", vm: np.ndarray, am: np.ndar
     return max(float(rv), float(np.sqrt(ra)))
 
 
+#: Checks of a profile-timed piece at its own output samples before it falls back to a
+#: uniform slow-down (whose spline bound holds at every instant). On the book's poem and
+#: on 1,000 characters of it at 100 Hz no piece needed more than three.
+_SETTLE_TRIES = 8
+
+
+def _piece_ratio(timing, cs: CubicSpline, rate: float, vm: np.ndarray, am: np.ndarray) -> float:
+    """Largest ``|qd| / vm`` or ``sqrt(|qdd| / am)`` at every output sample a piece can get.
+
+    A piece's samples are ``i / rate`` from its own start (pieces start on the
+    output grid, :func:`_piece_starts`), up to one past its end (clipped to its
+    end). Besides the velocities and accelerations at the samples, the first
+    and second differences of the sampled positions (with the rest before the
+    piece) are checked, which is what a controller that takes the positions
+    sees: where the piece comes to rest between two samples, they show an
+    acceleration the samples themselves miss.
+    """
+    t = np.arange(int(np.ceil(timing.duration * rate - 1e-9)) + 2) / rate
+    s, sd, sdd = timing(t)
+    d1 = cs(s, 1)
+    rv = np.max(np.abs(d1 * sd[:, None]) / vm)
+    ra = np.max(np.abs(cs(s, 2) * sd[:, None] ** 2 + d1 * sdd[:, None]) / am)
+    pos = cs(np.r_[s[0], s])
+    fv = np.max(np.abs(np.diff(pos, axis=0)) * rate / vm)
+    fa = np.max(np.abs(np.diff(pos, 2, axis=0)) * rate**2 / am)
+    return max(float(rv), float(np.sqrt(ra)), float(fv), float(np.sqrt(fa)))
+
+
+def _uniform_factor(cs: CubicSpline, vm: np.ndarray, am: np.ndarray) -> float:
+    """The smallest uniform slow-down that keeps the spline within the limits at every instant."""
+    p1, p2 = _spline_peaks(cs)
+    return max(1.0, float(np.max(p1 / vm)), float(np.sqrt(np.max(p2 / am))))
+
+
+def _settle(timing, cs: CubicSpline, tau: np.ndarray, rate: float, vm: np.ndarray,
+            am: np.ndarray):
+    """The piece's timing slowed until every one of its output samples keeps the limits.
+
+    Each piece is checked on its own samples only, so that slowing one piece
+    never moves the samples of another. A profile timing that does not settle
+    in :data:`_SETTLE_TRIES` checks, or settles slower than the uniform one,
+    is replaced by the uniform one, which holds by construction.
+    """
+    uniform = _Uniform(tau[0], tau[-1], _uniform_factor(cs, vm, am))
+    for _ in range(_SETTLE_TRIES):
+        if timing.duration >= uniform.duration:
+            break
+        worst = _piece_ratio(timing, cs, rate, vm, am)
+        if worst <= 1.0 + 1e-9:
+            return timing
+        timing.k *= worst * 1.005
+    return uniform
+
+
+def _piece_starts(pieces: list, rate: float) -> tuple[np.ndarray, int]:
+    """The output sample each piece starts at, and the number of output samples.
+
+    Each piece starts on the output grid, at the first sample after the piece
+    before it has ended, so that its samples are the same whatever came before
+    and a moving piece is never cut short. The wait of less than one sample
+    this adds after a move is taken from the rest that follows it (a rest ends
+    when it would have ended without the waits, but holds at least one
+    sample), so the waits do not add up along the path.
+    """
+    first = np.empty(len(pieces), dtype=np.int64)
+    planned_end, ready = 0.0, 0.0
+    for p, (timing, cs, _, _) in enumerate(pieces):
+        planned_end += timing.duration
+        first[p] = int(np.ceil(ready * rate - 1e-9))
+        if cs is None:   # a rest: it may end early to take up the waits before it
+            ready = max(planned_end, (first[p] + 1) / rate)
+        else:
+            ready = first[p] / rate + timing.duration
+    return first, int(np.ceil(max(ready, planned_end) * rate - 1e-9)) + 1
+
+
 def _sample(pieces: list, rate: float, nq: int) -> tuple:
     """Positions, velocities, accelerations at ``rate`` of the timed pieces laid end to end."""
-    durations = np.array([p[0].duration for p in pieces])
-    starts = np.r_[0.0, np.cumsum(durations)[:-1]]
-    n_out = int(np.ceil(durations.sum() * rate - 1e-9)) + 1
+    first, n_out = _piece_starts(pieces, rate)
+    stops = np.r_[first[1:], n_out]
     t = np.arange(n_out) / rate
-    which = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(pieces) - 1)
     qo, qdo, qddo = np.empty((n_out, nq)), np.zeros((n_out, nq)), np.zeros((n_out, nq))
     src = np.empty(n_out)
-    bounds = np.searchsorted(which, np.arange(len(pieces) + 1))   # which is sorted
-    for p in np.flatnonzero(np.diff(bounds)):
+    for p in np.flatnonzero(stops > first):
         timing, cs, q_rest, _ = pieces[p]
-        m = slice(bounds[p], bounds[p + 1])
-        s, sd, sdd = timing(t[m] - starts[p])   # past its end (the final hold) a piece stays there
+        m = slice(first[p], stops[p])
+        s, sd, sdd = timing(np.arange(stops[p] - first[p]) / rate)   # past its end a piece stays there
         src[m] = s
         if cs is None:
             qo[m] = q_rest
@@ -384,12 +465,12 @@ def _sample(pieces: list, rate: float, nq: int) -> tuple:
             qo[m] = cs(s)
             qdo[m] = d1 * sd[:, None]
             qddo[m] = cs(s, 2) * sd[:, None] ** 2 + d1 * sdd[:, None]
-    return t, qo, qdo, qddo, src, which
+    return t, qo, qdo, qddo, src
 
 
 def time_scale(q: Any, dt: float, limits: JointLimits | None = None, *, margin: float = 0.9,
                rate: float = 100.0, method: str = "profile",
-               rest_tol: float = 1e-10) -> TimedTrajectory:
+               rest_tol: float = 1e-10, max_samples: int = MAX_SAMPLES) -> TimedTrajectory:
     """Re-time a joint path so that the joint position, velocity and acceleration limits hold.
 
     The path is cut where it stands still (runs of equal samples, e.g. the
@@ -413,6 +494,13 @@ def time_scale(q: Any, dt: float, limits: JointLimits | None = None, *, margin: 
     parameterisation, [1]_), and a piece whose check between the samples
     still finds an excess is slowed uniformly by the remaining factor.
 
+    Every piece starts on the output grid (the wait of less than one sample
+    is spent at rest) and is checked at its own output samples, each piece
+    on its own: a piece that exceeds a limit there is slowed again, and one
+    that still does after a few checks is slowed uniformly instead (its
+    spline bound holds at every instant). The cost is linear in the length
+    of the path.
+
     Parameters
     ----------
     q : array_like of shape (N, nq)
@@ -428,6 +516,9 @@ def time_scale(q: Any, dt: float, limits: JointLimits | None = None, *, margin: 
     method : {"profile", "uniform"}, default "profile"
     rest_tol : float, default 1e-10
         Largest joint change (rad) between samples counted as standing still.
+    max_samples : int, default :data:`MAX_SAMPLES`
+        Most output samples allowed; the planned duration times ``rate`` is
+        checked against it before anything is allocated.
 
     Returns
     -------
@@ -436,7 +527,8 @@ def time_scale(q: Any, dt: float, limits: JointLimits | None = None, *, margin: 
     Raises
     ------
     ValueError
-        For bad arguments, or if ``q`` leaves the position limits.
+        For bad arguments, if ``q`` leaves the position limits, or if the
+        planned duration times ``rate`` exceeds ``max_samples``.
 
     References
     ----------
@@ -452,6 +544,12 @@ def time_scale(q: Any, dt: float, limits: JointLimits | None = None, *, margin: 
     margin = check_float(margin, "margin", minimum=0.0, strict_minimum=True, maximum=1.0)
     rate = check_float(rate, "rate", minimum=0.0, strict_minimum=True)
     rest_tol = check_float(rest_tol, "rest_tol", minimum=0.0)
+    max_samples = check_int(max_samples, "max_samples", minimum=2)
+    planned = (len(Q) - 1) * dt * rate
+    if planned > max_samples:
+        raise ValueError(f"rate: {rate:g} Hz over the {(len(Q) - 1) * dt:g} s of the path asks "
+                         f"for at least {planned:.3g} samples, more than max_samples = "
+                         f"{max_samples:,}; lower the rate or time the path in parts")
     if method not in ("profile", "uniform"):
         raise ValueError(f"method must be 'profile' or 'uniform', got {method!r}")
     below = Q < limits.lower
@@ -470,28 +568,16 @@ def time_scale(q: Any, dt: float, limits: JointLimits | None = None, *, margin: 
         if moving:
             cs = CubicSpline(tau, Q[a:b + 1], axis=0, bc_type="clamped")
             if method == "uniform":
-                p1, p2 = _spline_peaks(cs)
-                k = max(1.0, float(np.max(p1 / vm)), float(np.sqrt(np.max(p2 / am))))
-                timing = _Uniform(tau[0], tau[-1], k)
+                timing = _Uniform(tau[0], tau[-1], _uniform_factor(cs, vm, am))
             else:
                 timing = _speed_profile(cs, tau, vm, am)
                 excess = _peak_ratio(cs, timing, vm, am)
                 if excess > 1.0:
                     timing.k *= excess * (1.0 + 1e-6)
-            pieces.append((timing, cs, None, tau))
+            pieces.append((_settle(timing, cs, tau, rate, vm, am), cs, None, tau))
         else:
             pieces.append((_Uniform(tau[0], tau[-1], 1.0), None, Q[a], tau))
-    for _ in range(10):   # a piece exceeding a limit at an output sample is slowed, all resampled
-        t, qo, qdo, qddo, src, which = _sample(pieces, rate, Q.shape[1])
-        ratio = np.maximum(np.abs(qdo) / vm, np.sqrt(np.abs(qddo) / am)).max(axis=1)
-        worst = np.zeros(len(pieces))
-        np.maximum.at(worst, which, ratio)
-        if np.all(worst <= 1.0 + 1e-9):
-            break
-        for p in np.flatnonzero(worst > 1.0 + 1e-9):
-            pieces[p][0].k *= worst[p] * 1.005
-    else:
-        raise RuntimeError("time_scale did not settle within the limits")   # pragma: no cover
+    t, qo, qdo, qddo, src = _sample(pieces, rate, Q.shape[1])
     if np.any(qo < limits.lower) or np.any(qo > limits.upper):
         raise ValueError("the interpolated joint path leaves the position limits; "
                          "keep q further inside them")
@@ -501,14 +587,96 @@ def time_scale(q: Any, dt: float, limits: JointLimits | None = None, *, margin: 
                            (len(Q) - 1) * dt)
 
 
+def binding_limit(rv: np.ndarray, ra: np.ndarray) -> tuple[int, str]:
+    """The joint (0-based) and limit (``"velocity"``/``"acceleration"``) with the largest peak ratio."""
+    if rv.max() >= ra.max():
+        return int(np.argmax(rv)), "velocity"
+    return int(np.argmax(ra)), "acceleration"
+
+
+def trajectory_header(nq: int, columns: Any = ()) -> list[str]:
+    """Column names of a trajectory CSV: ``t, q1.., qd1.., qdd1..`` and the extra ``columns``."""
+    return (["t"] + [f"q{j + 1}" for j in range(nq)] + [f"qd{j + 1}" for j in range(nq)]
+            + [f"qdd{j + 1}" for j in range(nq)] + list(columns))
+
+
+def time_digits(rate: float) -> int:
+    """Decimals of the time column that keep samples ``1 / rate`` apart distinct: 4 up to 100 Hz."""
+    rate = check_float(rate, "rate", minimum=0.0, strict_minimum=True)
+    return max(4, int(np.ceil(np.log10(rate))) + 2)
+
+
+def write_trajectory_rows(fh: Any, traj: TimedTrajectory, *, columns: dict | None = None,
+                          first_row: int = 0) -> int:
+    """Append the samples of ``traj`` to an open text file as CSV rows (no header).
+
+    Parameters
+    ----------
+    fh : file opened for writing text
+    traj : TimedTrajectory
+    columns : dict of str to array_like of shape (M,), optional
+        Extra integer columns, in the order of the header.
+    first_row : int, default 0
+        Number of rows already written: the time column is
+        ``(first_row + i) / rate``, so that trajectories timed part by part
+        follow each other on one grid.
+
+    Returns
+    -------
+    int
+        ``first_row`` plus the rows written.
+    """
+    if not isinstance(traj, TimedTrajectory):
+        raise TypeError(f"traj must be a TimedTrajectory, got {type(traj).__name__}")
+    first_row = check_int(first_row, "first_row", minimum=0)
+    extra = []
+    for name, values in ({} if columns is None else dict(columns)).items():
+        v = np.asarray(values)
+        if v.shape != traj.t.shape:
+            raise ValueError(f"columns[{name!r}] must have {len(traj.t)} entries, got shape {v.shape}")
+        extra.append(v.astype(np.int64))
+    nq = traj.q.shape[1]
+    t = (first_row + np.arange(len(traj.t))) / traj.rate
+    body = np.column_stack([t, traj.q, traj.qd, traj.qdd] + extra)
+    fmt = [f"%.{time_digits(traj.rate)}f"] + ["%.9f"] * (3 * nq) + ["%d"] * len(extra)
+    np.savetxt(fh, body, fmt=fmt, delimiter=",")
+    return first_row + len(t)
+
+
+def trajectory_metadata(traj: TimedTrajectory, header: list, *, duration_before: float | None = None,
+                        duration: float | None = None, peak_ratios: tuple | None = None) -> dict:
+    """The JSON metadata of a trajectory CSV: units, rate, margin, limits, durations, peaks.
+
+    ``duration_before``, ``duration`` and ``peak_ratios`` (velocity, acceleration
+    fractions per joint) default to those of ``traj``; a trajectory written in
+    parts passes the totals and the peaks over all parts.
+    """
+    rv, ra = traj.peak_ratios() if peak_ratios is None else map(np.asarray, peak_ratios)
+    joint, kind = binding_limit(rv, ra)
+    extra = header[1 + 3 * traj.q.shape[1]:]
+    return {"package": "lfdtext", "version": __version__,
+            "columns": list(header),
+            "units": {"t": "s", "q": "rad", "qd": "rad/s", "qdd": "rad/s^2",
+                      **{name: "integer" for name in extra}},
+            "rate_hz": traj.rate, "margin": traj.margin,
+            "limits": traj.limits.as_dict(),
+            "duration_planned_s": traj.duration_before if duration_before is None else duration_before,
+            "duration_s": traj.duration if duration is None else duration,
+            "peak_velocity_fraction": rv.tolist(), "peak_acceleration_fraction": ra.tolist(),
+            "binding": {"joint": joint + 1, "limit": kind}}
+
+
 def save_trajectory(path: str | os.PathLike, traj: TimedTrajectory, *,
                     columns: dict | None = None, metadata: dict | None = None) -> tuple[str, str]:
     """Write ``traj`` to a CSV file and its metadata to a JSON file beside it.
 
     The CSV has one header row, ``t, q1..q7, qd1..qd7, qdd1..qdd7`` followed
-    by the names of ``columns``, and one row per sample; the JSON file (same
-    name, suffix ``.json``) gives the units, the rate, the margin, the limits
-    used and where they come from, the durations and the package version.
+    by the names of ``columns``, and one row per sample; the time column has
+    enough decimals (:func:`time_digits`) that no two samples print alike.
+    The JSON file (same name, suffix ``.json``) gives the units, the rate,
+    the margin, the limits used and where they come from, the durations and
+    the package version. Each file is written to a temporary file in its
+    folder and renamed (:func:`lfdtext.persistence.atomic_write`).
 
     Parameters
     ----------
@@ -528,39 +696,21 @@ def save_trajectory(path: str | os.PathLike, traj: TimedTrajectory, *,
     if not isinstance(traj, TimedTrajectory):
         raise TypeError(f"traj must be a TimedTrajectory, got {type(traj).__name__}")
     columns = {} if columns is None else dict(columns)
-    extra = []
-    for name, values in columns.items():
-        v = np.asarray(values)
-        if v.shape != traj.t.shape:
-            raise ValueError(f"columns[{name!r}] must have {len(traj.t)} entries, got shape {v.shape}")
-        extra.append(v.astype(np.int64))
-    nq = traj.q.shape[1]
-    header = (["t"] + [f"q{j + 1}" for j in range(nq)] + [f"qd{j + 1}" for j in range(nq)]
-              + [f"qdd{j + 1}" for j in range(nq)] + list(columns))
-    body = np.column_stack([traj.t, traj.q, traj.qd, traj.qdd])
-    fmt = ["%.4f"] + ["%.9f"] * (3 * nq)
+    header = trajectory_header(traj.q.shape[1], columns)
     path = os.fspath(path)
-    with open(path, "w", encoding="utf-8", newline="") as fh:
-        fh.write(",".join(header) + "\n")
-        if extra:
-            body = np.column_stack([body] + extra)
-            fmt += ["%d"] * len(extra)
-        np.savetxt(fh, body, fmt=fmt, delimiter=",")
-    rv, ra = traj.peak_ratios()
-    joint, kind = traj.binding()
-    meta = {"package": "lfdtext", "version": __version__,
-            "columns": header,
-            "units": {"t": "s", "q": "rad", "qd": "rad/s", "qdd": "rad/s^2",
-                      **{name: "integer" for name in columns}},
-            "rate_hz": traj.rate, "margin": traj.margin,
-            "limits": traj.limits.as_dict(),
-            "duration_planned_s": traj.duration_before, "duration_s": traj.duration,
-            "peak_velocity_fraction": rv.tolist(), "peak_acceleration_fraction": ra.tolist(),
-            "binding": {"joint": joint + 1, "limit": kind}}
+
+    def write_csv(fh) -> None:
+        text = io.TextIOWrapper(fh, encoding="utf-8", newline="")
+        text.write(",".join(header) + "\n")
+        write_trajectory_rows(text, traj, columns=columns)
+        text.flush()
+        text.detach()
+
+    atomic_write(path, write_csv)
+    meta = trajectory_metadata(traj, header)
     meta.update(metadata or {})
     side = os.path.splitext(path)[0] + ".json"
-    with open(side, "w", encoding="utf-8") as fh:
-        json.dump(meta, fh, indent=1)
+    atomic_write(side, lambda fh: fh.write(json.dumps(meta, indent=1).encode("utf-8")))
     return path, side
 
 
@@ -583,7 +733,7 @@ def plot_joint_speeds(traj: TimedTrajectory, limits: JointLimits | None = None, 
     matplotlib.figure.Figure
     """
     # lazy: drawing is the only part of the robot layer that needs matplotlib
-    import matplotlib.pyplot as plt
+    plt = require("matplotlib.pyplot", "plot")
 
     if not isinstance(traj, TimedTrajectory):
         raise TypeError(f"traj must be a TimedTrajectory, got {type(traj).__name__}")

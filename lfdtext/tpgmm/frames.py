@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from lfdtext.validation import check_array, check_int
+from lfdtext.validation import check_array, check_int, check_magnitude
 
 __all__ = ["local_views", "time_frames"]
 
@@ -97,7 +97,8 @@ def _check_frames(A: Any, b: Any, lengths: list[int], d: int
         if Aj.shape[2:] != (d, d) or bj.shape[2:] != (d,):
             raise ValueError(
                 f"frames of demonstration {j} must have A of shape (..., {p}, {d}, {d}) and b "
-                f"of shape (..., {p}, {d}) for D = {d}, got {Aj.shape} and {bj.shape}"
+                f"of shape (..., {p}, {d}) for the D = {d} columns of X, got {Aj.shape} and "
+                f"{bj.shape}"
             )
         _check_invertible(A_given, f"A[{j}]")    # before broadcasting fixed frames
         As.append(Aj)
@@ -142,6 +143,10 @@ def _check_query_frames(A: Any, b: Any, n_frames: int, d: int, n_rows: int | Non
     ``(N, P, D, D)``/``(N, P, D)``. Returns the arrays and whether they vary."""
     A = check_array(A, "A", ndim=(3, 4), min_rows=0)
     b = check_array(b, "b", ndim=(2, 3), min_rows=0)
+    # A Sigma A^T must stay finite, and an origin beyond 1e150 leaves no digits
+    # for the spread of the components (their means coincide in float64)
+    check_magnitude(A, "A", 1e100)
+    check_magnitude(b, "b", hint=" (express the frames relative to a nearer origin)")
     varying = A.ndim == 4
     if b.ndim != A.ndim - 1:
         raise ValueError(f"A of shape {A.shape} and b of shape {b.shape} do not match")
@@ -160,6 +165,11 @@ def _check_query_frames(A: Any, b: Any, n_frames: int, d: int, n_rows: int | Non
                 f"{A.shape[0]} and {b.shape[0]}"
             )
     _check_invertible(A, "A")
+    smallest = float(np.abs(A).max(axis=(-2, -1), initial=0.0).min(initial=np.inf))
+    if smallest < 1e-100:
+        raise ValueError(f"A holds a frame matrix whose entries are at most {smallest:.3g} in "
+                         "magnitude: its projected covariances A Sigma A^T underflow float64 "
+                         "(the limit is 1e-100); rescale A")
     return A, b, varying
 
 
@@ -170,9 +180,17 @@ def _prepare(X: Any, A: Any, b: Any) -> tuple[np.ndarray, np.ndarray, list[int]]
     d = demos[0].shape[1]
     As, bs = _check_frames(A, b, lengths, d)
     Xs = np.concatenate(demos, axis=0)
-    Z = local_views(Xs, np.concatenate(As, axis=0), np.concatenate(bs, axis=0))
+    b_all = np.concatenate(bs, axis=0)
+    check_magnitude(Xs, "X")
+    check_magnitude(b_all, "b", hint=" (move the origin of the data closer to the frames)")
+    with np.errstate(over="ignore", invalid="ignore"):
+        Z = local_views(Xs, np.concatenate(As, axis=0), b_all)
     if not np.all(np.isfinite(Z)):
-        raise ValueError("the local views A^-1 (x - b) overflow; rescale X or the frames")
+        raise ValueError("the local views A^-1 (X - b) overflow float64: A holds matrices "
+                         "too close to zero for the scale of X and b; rescale X or the frames")
+    check_magnitude(Z, "the local views A^-1 (X - b)",
+                    remedy="rescale the frame matrices A (they are too close to zero for this "
+                    "scale of X and b), or X and b")
     return Xs, Z, lengths
 
 

@@ -1,17 +1,16 @@
 """The task-parameterised mixture, Eq. (2) of :mod:`lfdtext.tpgmm`, and its EM."""
 from __future__ import annotations
 
-import os
 import warnings
 from typing import Any
 
 import numpy as np
 
 from lfdtext._em import _hard_responsibilities, initial_responsibilities
-from lfdtext.base import BaseEstimator, check_is_fitted
+from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.gaussian import Gaussian, product
 from lfdtext.mixture import GMM, ConvergenceWarning
-from lfdtext.persistence import json_safe_params, load_model, save_model
+from lfdtext.persistence import SavedState, json_safe_params
 from lfdtext.tpgmm.frames import _check_query_frames, _prepare
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 
@@ -54,13 +53,29 @@ def _m_step(Z: np.ndarray, resp: np.ndarray, reg: float
     return nk / nk.sum(), means, covs
 
 
-def _time_labels(lengths: list[int], k: int) -> np.ndarray:
-    """Split every demonstration's steps into ``k`` equal bins (label = bin)."""
-    return np.concatenate([(np.arange(t) * k) // t for t in lengths]).astype(np.intp)
+#: half-width of the random shift of each inner bin boundary in the restarts of
+#: ``init="time"``, as a fraction of a bin (bins keep at least 0.2 of a bin each)
+_TIME_JITTER = 0.4
+
+
+def _time_labels(lengths: list[int], k: int, rng: np.random.Generator | None = None
+                 ) -> np.ndarray:
+    """Split every demonstration's steps into ``k`` bins of its phase (label = bin).
+
+    Without ``rng`` the bins are equal, step ``i`` of ``T`` going to bin
+    ``floor(i k / T)``; with ``rng`` each inner boundary ``j / k`` is moved by
+    a uniform draw of at most ``_TIME_JITTER / k`` (the same boundaries for
+    every demonstration), so that restarts start from different phases.
+    """
+    if rng is None:
+        return np.concatenate([(np.arange(t) * k) // t for t in lengths]).astype(np.intp)
+    edges = (np.arange(1, k) + rng.uniform(-_TIME_JITTER, _TIME_JITTER, k - 1)) / k
+    return np.concatenate([np.searchsorted(edges, np.arange(t) / t, side="right")
+                           for t in lengths]).astype(np.intp)
 
 
 # ---------------------------------------------------------------- the mixture
-class TPGMM(BaseEstimator):
+class TPGMM(SaveLoadMixin, BaseEstimator):
     """Task-parameterised Gaussian mixture model, fitted by EM over frames.
 
     Parameters
@@ -68,19 +83,41 @@ class TPGMM(BaseEstimator):
     n_components : int
         Number of components ``K``.
     n_init : int, default 1
-        EM runs from different initialisations (the best is kept; with
-        ``init="time"`` every run starts alike).
+        EM runs from different initialisations; the one of highest
+        likelihood is kept. With ``init="time"`` the first run starts from
+        equal bins and every further run from bins whose inner boundaries are
+        moved at random by up to 0.4 of a bin; with the k-means inits every
+        run draws new seeds. (On the canonical case described under
+        ``init``, seed 0, five such starts ended within 0.0011 of each other
+        in mean log-likelihood per sample, and ``n_init=5`` left the
+        reproduction error of seeds 0-9 at 0.0050: equal bins already find
+        the optimum there.)
     max_iter : int, default 100
     tol : float, default 1e-6
         EM stops when the mean log-likelihood per sample changes by less.
     reg_covar : float, default 1e-6
         Added to the diagonal of every frame covariance.
-    init : {"kmeans++", "kmeans", "time"}, default "kmeans++"
-        First responsibilities: nearest of ``K`` k-means++ seeds (or the
+    init : {"time", "kmeans++", "kmeans"}, default "time"
+        First responsibilities. ``"time"``: every demonstration's steps split
+        into ``K`` equal bins of its phase, component ``k`` taking bin ``k`` of
+        each (as Calinon's reference implementation starts its TP-GMMs);
+        ``"kmeans++"``: nearest of ``K`` k-means++ seeds (``"kmeans"``: the
         clusters of k-means from them) on the concatenated local views of all
-        frames, as :class:`lfdtext.mixture.GMM` does on its data; or ``"time"``:
-        every demonstration's steps split into ``K`` equal bins, component
-        ``k`` taking bin ``k`` of each (for time-driven models).
+        frames, as :class:`lfdtext.mixture.GMM` does on its data. The
+        k-means inits suit samples that are not sequences.
+
+        Why ``"time"`` is the default: demonstrations are sequences, and on
+        the canonical case -- a movement of size about 0.5 carried by one
+        moving frame, plus one irrelevant frame whose origins vary with
+        standard deviation 2 (five demonstrations of 100 steps, ``K = 6``,
+        TP-GMR on time) -- k-means++ groups the samples by demonstration
+        (the irrelevant frame's views dominate the distances) rather than by
+        phase. Over 10 seeds (0-9) the root-mean-square error of reproducing
+        the model's own training demonstrations was 1.33 (std 1.26) with
+        ``"kmeans++"`` and 0.0050 (std 0.0001, the noise level 0.005) with
+        ``"time"``, and on new frames 4.52 (std 2.32) against 0.0052
+        (std 0.0001) (product-then-GMR order; GMR in every frame first:
+        0.039 against 0.0050 on the training frames).
     random_state : None, int or numpy.random.Generator
 
     Attributes
@@ -99,8 +136,8 @@ class TPGMM(BaseEstimator):
     -----
     With one frame that is the identity, Eq. (2) is a plain GMM, the local
     views are the data, and the initialisation draws from the generator
-    exactly as :class:`lfdtext.mixture.GMM` does: ``TPGMM(K, random_state=s)`` and
-    ``GMM(K, random_state=s)`` then run the same EM (the tests check the
+    exactly as :class:`lfdtext.mixture.GMM` does: ``TPGMM(K, init="kmeans++",
+    random_state=s)`` and ``GMM(K, random_state=s)`` then run the same EM (the tests check the
     log-likelihoods agree to 1e-8). A ``ConvergenceWarning`` is issued when
     EM stops at ``max_iter``.
 
@@ -115,7 +152,7 @@ class TPGMM(BaseEstimator):
     """
 
     def __init__(self, n_components: int, *, n_init: int = 1, max_iter: int = 100,
-                 tol: float = 1e-6, reg_covar: float = 1e-6, init: str = "kmeans++",
+                 tol: float = 1e-6, reg_covar: float = 1e-6, init: str = "time",
                  random_state: Any = None) -> None:
         self.n_components = n_components
         self.n_init = n_init
@@ -127,10 +164,11 @@ class TPGMM(BaseEstimator):
 
     # ------------------------------------------------------------ fitting
     def _initial_responsibilities(self, Z: np.ndarray, lengths: list[int], k: int,
-                                  rng: np.random.Generator, init: str) -> np.ndarray:
+                                  rng: np.random.Generator, init: str,
+                                  restart: int = 0) -> np.ndarray:
         Y = np.ascontiguousarray(np.swapaxes(Z, 0, 1)).reshape(Z.shape[1], -1)
-        if init == "time":
-            labels = _time_labels(lengths, k)
+        if init == "time":     # equal bins first, jittered boundaries in the restarts
+            labels = _time_labels(lengths, k, rng if restart > 0 else None)
             centers = np.stack([Y[labels == j].mean(axis=0) if np.any(labels == j)
                                 else Y.mean(axis=0) for j in range(k)])
         else:                    # "kmeans++" or "kmeans", as for every mixture here
@@ -144,8 +182,8 @@ class TPGMM(BaseEstimator):
         norm = _logsumexp(lp, axis=1)
         return lp - norm[:, None], float(norm.mean())
 
-    def _em_run(self, Z, lengths, k, rng, init, max_iter, tol, reg):
-        resp = self._initial_responsibilities(Z, lengths, k, rng, init)
+    def _em_run(self, Z, lengths, k, rng, init, max_iter, tol, reg, restart=0):
+        resp = self._initial_responsibilities(Z, lengths, k, rng, init, restart)
         params = _m_step(Z, resp, reg)
         log_resp, ll = self._e_step(Z, *params)
         converged, n_iter = False, 0
@@ -189,11 +227,12 @@ class TPGMM(BaseEstimator):
             raise ValueError(f"init must be one of {list(_INITS)}, got {self.init!r}")
         if self.init == "time" and k > min(lengths):
             raise ValueError(f"init='time' needs n_components <= the shortest demonstration "
-                             f"({min(lengths)} steps), got {k}")
+                             f"({min(lengths)} steps), got {k}; for samples that are not "
+                             f"sequences use init='kmeans++'")
         rng = check_random_state(self.random_state)
         best = None
-        for _ in range(n_init):
-            run = self._em_run(Z, lengths, k, rng, self.init, max_iter, tol, reg)
+        for restart in range(n_init):
+            run = self._em_run(Z, lengths, k, rng, self.init, max_iter, tol, reg, restart)
             if best is None or run[0] > best[0]:
                 best = run
         ll, (weights, means, covs), n_iter, converged = best
@@ -314,6 +353,7 @@ class TPGMM(BaseEstimator):
         return GMM.from_parameters(self.weights_, self.means_[p], self.covariances_[p])
 
     # ------------------------------------------------------------ persistence
+    _fitted_attribute = "weights_"
     #: names of the arrays of :meth:`_state_arrays`
     _STATE_NAMES = ("weights", "means", "covariances", "n_iter", "converged", "lower_bound")
 
@@ -322,26 +362,25 @@ class TPGMM(BaseEstimator):
             self.weights_, self.means_, self.covariances_, np.array(self.n_iter_),
             np.array(self.converged_), np.array(self.lower_bound_))))
 
+    def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        return self._state_arrays(), json_safe_params(self.get_params())
+
     @classmethod
-    def _from_state(cls, arrays, params, prefix: str = "") -> "TPGMM":
-        model = cls(**params)
-        model._set_parameters(arrays[prefix + "weights"], arrays[prefix + "means"],
-                              arrays[prefix + "covariances"])
-        model.n_iter_ = int(arrays[prefix + "n_iter"])
-        model.converged_ = bool(arrays[prefix + "converged"])
-        model.lower_bound_ = float(arrays[prefix + "lower_bound"])
+    def _from_state(cls, state: SavedState) -> "TPGMM":
+        """Rebuild from saved arrays: weights (K,) non-negative summing to 1, means
+        (P, K, D) and SPD covariances (P, K, D, D), K agreeing with ``n_components``."""
+        model = state.build(cls)
+        w = state.weights("weights")
+        k = w.shape[0]
+        state.agrees("n_components", k, f"the {k} saved weights")
+        mu = state.array("means", (None, k, None))
+        p, _, d = mu.shape
+        if p == 0 or d == 0:
+            raise ValueError(f"{state.prefix}means must hold at least one frame and one "
+                             f"dimension, got shape {mu.shape}")
+        cov = state.spd("covariances", (p, k, d, d))
+        model._set_parameters(w, mu, cov)
+        model.n_iter_ = state.scalar("n_iter", int, minimum=0)
+        model.converged_ = state.scalar("converged", bool)
+        model.lower_bound_ = state.scalar("lower_bound", float, allow_nan=True)
         return model
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to a plain ``.npz`` (see :mod:`lfdtext.persistence`)."""
-        check_is_fitted(self, "weights_")
-        save_model(path, "TPGMM", self._state_arrays(), json_safe_params(self.get_params()))
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> "TPGMM":
-        """Read a model written by :meth:`save`."""
-        arrays, params = load_model(path, "TPGMM")
-        try:
-            return cls._from_state(arrays, params)
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"path: {path!r} is an incomplete TPGMM file ({exc!r})") from None

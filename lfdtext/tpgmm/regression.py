@@ -8,15 +8,14 @@ Book: chapter *Task-parameterised Gaussian mixtures*, Eqs. (eq-tp-world),
 """
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import numpy as np
 
-from lfdtext.base import BaseEstimator, check_is_fitted
+from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.gaussian import Gaussian, product
 from lfdtext.gmr import GMR
-from lfdtext.persistence import json_safe_params, load_model, save_model
+from lfdtext.persistence import SavedState, json_safe_params
 from lfdtext.tpgmm.frames import _check_demos, _check_query_frames
 from lfdtext.tpgmm.mixture import TPGMM, _logsumexp
 from lfdtext.validation import check_array, check_indices
@@ -26,7 +25,7 @@ __all__ = ["TPGMR"]
 _ORDERS = ("product-then-gmr", "gmr-then-product")
 
 
-class TPGMR(BaseEstimator):
+class TPGMR(SaveLoadMixin, BaseEstimator):
     """Task-parameterised Gaussian mixture regression.
 
     A :class:`TPGMM` on the joint data; for new frames, the outputs are
@@ -54,7 +53,8 @@ class TPGMR(BaseEstimator):
         in increasing order, are the outputs.
     order : {"product-then-gmr", "gmr-then-product"}, default "product-then-gmr"
     n_init, max_iter, tol, reg_covar, init, random_state
-        Passed to :class:`TPGMM`.
+        Passed to :class:`TPGMM` (``init="time"`` by default: equal time bins,
+        the measurement that chose it is in :class:`TPGMM`).
     cov_type : {"exact", "phi2"}, default "exact"
         Passed to :class:`lfdtext.gmr.GMR`.
 
@@ -88,7 +88,7 @@ class TPGMR(BaseEstimator):
 
     def __init__(self, n_components: int, in_dims: Any, *, order: str = "product-then-gmr",
                  n_init: int = 1, max_iter: int = 100, tol: float = 1e-6,
-                 reg_covar: float = 1e-6, init: str = "kmeans++", random_state: Any = None,
+                 reg_covar: float = 1e-6, init: str = "time", random_state: Any = None,
                  cov_type: str = "exact") -> None:
         self.n_components = n_components
         self.in_dims = in_dims
@@ -294,6 +294,7 @@ class TPGMR(BaseEstimator):
         return tr / tr.sum(axis=1, keepdims=True)
 
     # ------------------------------------------------------------ persistence
+    _fitted_attribute = "tpgmm_"
     #: names of the arrays of :meth:`_state`
     _STATE_NAMES = tuple("tpgmm_" + name for name in TPGMM._STATE_NAMES) + ("in_idx",)
 
@@ -308,41 +309,22 @@ class TPGMR(BaseEstimator):
                         "tpgmm": json_safe_params(self.tpgmm_.get_params())}
 
     @classmethod
-    def _from_state(cls, arrays: dict[str, np.ndarray], params: dict[str, Any],
-                    prefix: str = "") -> "TPGMR":
-        """The model written by :meth:`_state` (arrays named ``prefix + name``).
-
-        Raises ``KeyError`` or ``TypeError`` for missing entries and
-        ``ValueError`` for mixture parameters that are not a valid TP-GMM
-        (shapes, weights, covariances) or input columns that are not
-        distinct columns leaving at least one output.
-        """
-        parts = {name: arrays[prefix + "tpgmm_" + name] for name in TPGMM._STATE_NAMES}
-        # checks shapes, weights and covariances (the model is discarded)
-        TPGMM.from_parameters(parts["weights"], parts["means"], parts["covariances"])
-        tp = TPGMM._from_state(parts, params["tpgmm"])
-        in_idx, d = arrays[prefix + "in_idx"], tp.n_features_in_
+    def _from_state(cls, state: SavedState) -> "TPGMR":
+        """The model written by :meth:`_state`: a valid TP-GMM (see
+        :meth:`TPGMM._from_state`) and input columns that are distinct
+        columns leaving at least one output, as the header's ``in_dims`` says."""
+        params = state.params
+        if not all(isinstance(params.get(key), dict) for key in ("estimator", "tpgmm")):
+            raise ValueError("the parameter header lacks the 'estimator' and 'tpgmm' objects")
+        tp = TPGMM._from_state(state.sub("tpgmm_", params["tpgmm"]))
+        in_idx, d = state.raw("in_idx"), tp.n_features_in_
         if in_idx.ndim != 1 or in_idx.dtype.kind not in "iu" or not 0 < in_idx.size < d \
                 or len(set(in_idx.tolist())) != in_idx.size \
                 or not np.all((in_idx >= 0) & (in_idx < d)):
-            raise ValueError(f"in_idx must be fewer than {d} distinct columns in "
+            raise ValueError(f"{state.prefix}in_idx must be fewer than {d} distinct columns in "
                              f"0..{d - 1}, got {in_idx.tolist()}")
-        model = cls(**params["estimator"])
+        model = state.build(cls, params["estimator"])
+        state.sub("", params["estimator"]).agrees("in_dims", in_idx.tolist(),
+                                                  f"the saved in_idx {in_idx.tolist()}")
         model._setup(tp, in_idx)
         return model
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the fitted model to a plain ``.npz``."""
-        arrays, params = self._state()
-        save_model(path, "TPGMR", arrays, params)
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> "TPGMR":
-        """Read a model written by :meth:`save`."""
-        arrays, params = load_model(path, "TPGMR")
-        try:
-            return cls._from_state(arrays, params)
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"path: {path!r} is an incomplete TPGMR file ({exc!r})") from None
-        except ValueError as exc:
-            raise ValueError(f"path: {path!r} is a damaged TPGMR file ({exc})") from None

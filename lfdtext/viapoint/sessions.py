@@ -61,8 +61,9 @@ def pibb_session(params: dict[str, Any], seed: int) -> dict[str, Any]:
         ``selector`` (blocks joined by ``"+"``, e.g. ``"offsets+slopes"``),
         ``sigma0`` (initial covariance ``Sigma^init = sigma0 * I``),
         ``n_updates``; optional ``n_samples`` (15), ``eliteness`` (10),
-        ``covar_update`` (``"pibb"``), ``decay``, ``learning_rate``, ``convention``
-        (``"per-step"``). Other keys (``"repeat"``) only tell sessions apart.
+        ``covar_update`` (``"pibb"``: eq 24 filtered, as :class:`~lfdtext.pibb.PIBB`'s
+        default), ``decay``, ``learning_rate`` (PIBB's default 0.1 when absent),
+        ``convention`` (``"per-step"``). Other keys (``"repeat"``) only tell sessions apart.
     seed : int
         Seeds the approximator (where it draws) and the search.
 

@@ -20,6 +20,11 @@ GOAL = (1.0, 0.9)
 VIAPOINT = (0.3, 0.7)
 _CONVENTIONS = ("per-step", "literal")
 _LINEAR_BLOCKS = {"offsets", "slopes"}
+#: Most samples of a task (``duration / dt + 1``): its exact responses are dense
+#: (T, T) matrices (three of them, 200 MB each at this size), the right form for
+#: the short fixed horizons of policy search, whose cost and exact optimum need
+#: them whole.
+MAX_TASK_STEPS = 5000
 
 
 def cubic_demonstration(start: Any = START, goal: Any = GOAL, duration: float = 0.5,
@@ -184,7 +189,8 @@ class ViapointTask:
         For an unknown ``convention``, start/goal/via point of different
         lengths or not finite, ``tau``, ``duration``, ``dt``, ``alpha``,
         ``beta`` or ``alpha_h`` not > 0, ``dt`` above ``tau`` or
-        ``duration``, or a negative weight.
+        ``duration``, a negative weight, or more than ``MAX_TASK_STEPS``
+        (5000) samples.
 
     Notes
     -----
@@ -224,6 +230,11 @@ class ViapointTask:
         self.acceleration_weight = check_float(acceleration_weight, "acceleration_weight",
                                                minimum=0.0)
         self.goal_weight = check_float(goal_weight, "goal_weight", minimum=0.0)
+        if not self.duration / self.dt + 1.0 <= MAX_TASK_STEPS:
+            raise ValueError(f"duration / dt = {self.duration:g} / {self.dt:g} gives "
+                             f"{self.duration / self.dt + 1.0:.4g} samples; a via-point task may "
+                             f"have at most MAX_TASK_STEPS = {MAX_TASK_STEPS} (its responses are "
+                             "dense (T, T) matrices)")
         n = int(round(self.duration / self.dt)) + 1
         self.t = np.arange(n) * self.dt
         shape = DMP(variant="munzer", alpha=self.alpha, beta=self.beta, alpha_h=self.alpha_h)

@@ -7,26 +7,51 @@
 * :mod:`~lfdtext.writing.composition` -- new characters from learned strokes, distances;
 * :mod:`~lfdtext.writing.playback` -- IK of the pen path, animation, ``lfdtext write``;
 * :mod:`~lfdtext.writing.library_cache` -- the learned library cached on disk.
+* :mod:`~lfdtext.writing.ink` -- handwriting in and out: W3C InkML and a JSON form;
+* :mod:`~lfdtext.writing.hands` -- letters learned from people's handwriting.
 """
 from __future__ import annotations
 
-from lfdtext.writing.composition import (COMPONENT_REUSE, GeneratedCharacter, character_distance,
-                                         compose_character, compose_from_parts, compose_stroke,
-                                         stroke_distance)
-from lfdtext.writing.demonstrations import (PenPath, TeachingSession, pen_path, poem_layout,
-                                            synthesize_session)
-from lfdtext.writing.library_cache import LibraryCacheWarning, cached_library, default_cache_dir
-from lfdtext.writing.playback import (TaughtStrokes, default_library, learn_from_session,
-                                      plan_writing, write_text)
-from lfdtext.writing.segmentation import (DEFAULT_THRESHOLD, boundary_errors, difference_indicator,
-                                           segment_strokes)
-from lfdtext.writing.strokes import (STROKE_NAMES, STROKE_TYPES, StrokeLibrary, classify_stroke,
-                                     stroke_extent)
+from lfdtext._lazy import lazy_attributes
 
-__all__ = [
-    "COMPONENT_REUSE", "DEFAULT_THRESHOLD", "LibraryCacheWarning", "cached_library", "default_cache_dir", "boundary_errors", "GeneratedCharacter", "PenPath", "STROKE_NAMES",
-    "STROKE_TYPES", "StrokeLibrary", "TaughtStrokes", "TeachingSession", "character_distance",
-    "classify_stroke", "compose_character", "compose_from_parts", "compose_stroke", "default_library",
-    "difference_indicator", "learn_from_session", "pen_path", "plan_writing", "poem_layout",
-    "segment_strokes", "stroke_distance", "stroke_extent", "synthesize_session", "write_text",
-]
+# Every name is imported from its module on first use, so that importing this
+# package loads no module it does not use: the stroke library, segmentation and
+# composition need only numpy and scipy, while the names that drive the robot
+# (``learn_from_session``, ``default_library``, ``plan_writing``, ``write_text``,
+# ``cached_library``) need the extra "robot" and say so at first use.
+_LAZY = {
+    "COMPONENT_REUSE": "lfdtext.writing.composition",
+    "GeneratedCharacter": "lfdtext.writing.composition",
+    "character_distance": "lfdtext.writing.composition",
+    "compose_character": "lfdtext.writing.composition",
+    "compose_from_parts": "lfdtext.writing.composition",
+    "compose_stroke": "lfdtext.writing.composition",
+    "stroke_distance": "lfdtext.writing.composition",
+    "PenPath": "lfdtext.writing.demonstrations",
+    "TeachingSession": "lfdtext.writing.demonstrations",
+    "pen_path": "lfdtext.writing.demonstrations",
+    "poem_layout": "lfdtext.writing.demonstrations",
+    "synthesize_session": "lfdtext.writing.demonstrations",
+    "LibraryCacheWarning": "lfdtext.writing.library_cache",
+    "cached_library": "lfdtext.writing.library_cache",
+    "default_cache_dir": "lfdtext.writing.library_cache",
+    "TaughtStrokes": "lfdtext.writing.playback",
+    "default_library": "lfdtext.writing.playback",
+    "learn_from_session": "lfdtext.writing.playback",
+    "plan_writing": "lfdtext.writing.playback",
+    "write_text": "lfdtext.writing.playback",
+    "DEFAULT_THRESHOLD": "lfdtext.writing.segmentation",
+    "boundary_errors": "lfdtext.writing.segmentation",
+    "difference_indicator": "lfdtext.writing.segmentation",
+    "segment_strokes": "lfdtext.writing.segmentation",
+    "STROKE_NAMES": "lfdtext.writing.strokes",
+    "STROKE_TYPES": "lfdtext.writing.strokes",
+    "StrokeLibrary": "lfdtext.writing.strokes",
+    "classify_stroke": "lfdtext.writing.strokes",
+    "stroke_extent": "lfdtext.writing.strokes",
+}
+
+__all__ = sorted(_LAZY)
+
+
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, globals())

@@ -25,7 +25,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from lfdtext.align import arclength
-from lfdtext.dmp import DMP, _exact_step_maps, integrate_states
+from lfdtext.dmp import MAX_STEPS, DMP, _exact_step_maps, integrate_states
+from lfdtext.planar import min_jerk, min_jerk_rate
 from lfdtext.validation import check_array, check_float
 
 __all__ = ["HOOK", "turning_angles", "find_corners", "is_hook", "split_stroke", "StrokePieces",
@@ -353,6 +354,17 @@ def _rollout_states(dmp: DMP, start: np.ndarray, goal: np.ndarray, tau: float, d
     return Y, V
 
 
+def _check_length(T: np.ndarray, dt: float, settle: float) -> None:
+    """Refuse, before anything is allocated, a sequence that could have more than
+    :data:`lfdtext.dmp.MAX_STEPS` samples (its pieces end to end, settling included)."""
+    bound = float(np.sum(T)) * (1.0 + settle) / dt + T.size + 1.0
+    if not bound <= MAX_STEPS:
+        raise ValueError(f"durations / dt = {float(np.sum(T)):g} s (x {1.0 + settle:g} with "
+                         f"settle) / {dt:g} s allow up to {bound:.4g} samples; a sequence may "
+                         f"have at most MAX_STEPS = {MAX_STEPS:.0e} (increase dt or shorten "
+                         "the durations)")
+
+
 def sequence_dmps(dmps: Sequence[DMP], waypoints: Any, durations: Any, *, overlap: float = 0.6,
                   dt: float = 0.005, settle: float = 0.5) -> SequencedPath:
     """Write a chain of pieces, each with its DMP, passing the corners without stopping.
@@ -477,6 +489,7 @@ def sequence_dmps(dmps: Sequence[DMP], waypoints: Any, durations: Any, *, overla
     if dt >= T.min():
         raise ValueError(f"dt={dt:g} must be shorter than every duration (shortest {T.min():g})")
     settle = check_float(settle, "settle", minimum=0.0)
+    _check_length(T, dt, settle)
     steps = np.rint(T / dt).astype(np.int64)            # samples per piece's duration
     lag = np.rint(rho * np.minimum(T[:-1], T[1:]) / dt).astype(np.int64)
     onsets = np.concatenate([[0], np.cumsum(steps[:-1] - lag)]).astype(np.int64)
@@ -484,16 +497,18 @@ def sequence_dmps(dmps: Sequence[DMP], waypoints: Any, durations: Any, *, overla
     N = int(max(onsets[-1] + lengths[-1], (onsets + lengths).max()))
     Y = np.repeat(W[:1], N, axis=0)
     V = np.zeros((N, D))
+    held = np.zeros((N + 1, D))    # jumps of the sum of the finished pieces' displacements
     for i, d in enumerate(dmps):
         yi, vi = _rollout_states(d, W[i], W[i + 1], steps[i] * dt, dt, int(lengths[i]))
         # the DMP's residual at its end, r, is taken out along a minimum-jerk ramp
         # (zero slope at both ends), so that the piece ends exactly on its waypoint
         u = np.linspace(0.0, 1.0, int(lengths[i]))
         r = yi[-1] - W[i + 1]
-        yi = yi - (u**3 * (10.0 - 15.0 * u + 6.0 * u**2))[:, None] * r
-        vi = vi - (30.0 * u**2 * (1.0 - u) ** 2 / ((lengths[i] - 1) * dt))[:, None] * r
+        yi = yi - min_jerk(u)[:, None] * r
+        vi = vi - (min_jerk_rate(u) / ((lengths[i] - 1) * dt))[:, None] * r
         a, b = onsets[i], onsets[i] + lengths[i]
         Y[a:b] += yi - W[i]
-        Y[b:] += yi[-1] - W[i]
+        held[b] += yi[-1] - W[i]
         V[a:b] += vi
+    Y += np.cumsum(held[:N], axis=0)   # each piece held at its end, in O(N) for all pieces
     return SequencedPath(np.arange(N) * dt, Y, V, onsets)

@@ -24,7 +24,9 @@ from scipy.ndimage import gaussian_filter1d
 
 from lfdtext.align import arclength, resample_arclength
 from lfdtext.datasets import POEM_TAUGHT, load_hanzi_medians
-from lfdtext.robot import default_pad, glyph_to_pad, iiwa, inverse_kinematics
+from lfdtext.planar import min_jerk as planar_min_jerk
+from lfdtext.planar import rotation_2d
+from lfdtext.robot import default_pad, glyph_to_pad
 from lfdtext.robot.workspace import pad_to_glyph
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 
@@ -39,9 +41,8 @@ __all__ = [
 ]
 
 def min_jerk(n: int) -> np.ndarray:
-    """Minimum-jerk progress ``10 s^3 - 15 s^4 + 6 s^5`` at ``n`` evenly spaced times in [0, 1]."""
-    s = np.linspace(0.0, 1.0, n)
-    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+    """Minimum-jerk progress (:func:`lfdtext.planar.min_jerk`) at ``n`` evenly spaced times in [0, 1]."""
+    return planar_min_jerk(np.linspace(0.0, 1.0, check_int(n, "n", minimum=1)))
 
 
 def poem_layout(n_chars: int, char_size: float = 0.045, per_row: int = 5,
@@ -154,6 +155,46 @@ def pen_path(
     if n_strokes == 0:
         raise ValueError("strokes_uv must hold at least one stroke")
     S = [check_array(s, f"strokes_uv[{i}]", ndim=2, n_columns=2) for i, s in enumerate(strokes_uv)]
+    speeds, lifts = _speeds_and_lifts(speed, lift, n_strokes)
+    air = _AirMove(
+        rate=rate,
+        lift_time=check_float(lift_time, "lift_time", minimum=0.0, strict_minimum=True),
+        touchdown_time=check_float(touchdown_time, "touchdown_time", minimum=0.0,
+                                   strict_minimum=True),
+        travel_speed=check_float(travel_speed, "travel_speed", minimum=0.0,
+                                 strict_minimum=True))
+    pause = check_float(pause, "pause", minimum=0.0)
+    rounding = check_float(rounding, "rounding", minimum=0.0)
+
+    pieces_uv, pieces_h, pieces_l = [], [], []
+
+    def add(uv, h, label):
+        pieces_uv.append(uv)
+        pieces_h.append(h)
+        pieces_l.append(np.full(len(h), label, dtype=int))
+
+    # approach from above the first stroke's start
+    uv, h = air(S[0][0], S[0][0], lifts[0], up=False, down=True)
+    add(uv, h, -1)
+    n_pause = max(int(round(pause * rate)), 0)
+    for k, P in enumerate(S):
+        stroke = P if timed else _retimed_stroke(P, speeds[k], rate, rounding)
+        if n_pause:
+            stroke = np.vstack([np.repeat(stroke[:1], n_pause, 0), stroke,
+                                np.repeat(stroke[-1:], n_pause, 0)])
+        add(stroke[1:] if pieces_uv else stroke, np.zeros(len(stroke) - (1 if pieces_uv else 0)), k)
+        nxt = S[k + 1][0] if k + 1 < n_strokes else stroke[-1]
+        uv, h = air(stroke[-1], nxt, lifts[k + 1], up=True, down=k + 1 < n_strokes)
+        add(uv[1:], h[1:], -1)
+    uv = np.vstack(pieces_uv)
+    h = np.concatenate(pieces_h)
+    label = np.concatenate(pieces_l)
+    return PenPath(np.arange(len(h)) * (1.0 / rate), uv, h, label)
+
+
+def _speeds_and_lifts(speed: Any, lift: Any, n_strokes: int) -> tuple[np.ndarray, np.ndarray]:
+    """The checked writing speed of each stroke and lift height before each
+    stroke and after the last, for :func:`pen_path`."""
     speeds = check_array(speed, "speed", ndim=(0, 1), min_rows=0)
     lifts = check_array(lift, "lift", ndim=(0, 1), min_rows=0)
     if speeds.ndim == 1 and speeds.shape[0] != n_strokes:
@@ -165,78 +206,67 @@ def pen_path(
         raise ValueError("speed must be > 0")
     if np.any(lifts < 0):
         raise ValueError("lift must be >= 0")
-    speeds = np.broadcast_to(speeds, (n_strokes,))
-    lifts = np.broadcast_to(lifts, (n_strokes + 1,))
-    lift_time = check_float(lift_time, "lift_time", minimum=0.0, strict_minimum=True)
-    touchdown_time = check_float(touchdown_time, "touchdown_time", minimum=0.0,
-                                 strict_minimum=True)
-    travel_speed = check_float(travel_speed, "travel_speed", minimum=0.0, strict_minimum=True)
-    pause = check_float(pause, "pause", minimum=0.0)
-    rounding = check_float(rounding, "rounding", minimum=0.0)
-    dt = 1.0 / rate
+    return np.broadcast_to(speeds, (n_strokes,)), np.broadcast_to(lifts, (n_strokes + 1,))
 
-    def count(duration: float) -> int:
-        return max(int(round(duration * rate)), 2)
 
-    pieces_uv, pieces_h, pieces_l = [], [], []
+def _samples(duration: float, rate: float) -> int:
+    """Samples of a piece lasting ``duration`` seconds at ``rate`` (at least 2)."""
+    return max(int(round(duration * rate)), 2)
 
-    def add(uv, h, label):
-        pieces_uv.append(uv)
-        pieces_h.append(h)
-        pieces_l.append(np.full(len(h), label, dtype=int))
 
-    def air(a, b, h_up, up: bool, down: bool):
+def _retimed_stroke(P: np.ndarray, speed: float, rate: float, rounding: float) -> np.ndarray:
+    """A stroke resampled at ``rate`` with a minimum-jerk profile along its
+    length at mean ``speed`` (plus a quarter second), after an optional
+    Gaussian rounding of its corners that keeps its ends in place."""
+    dense = _densify(P, 2e-4)
+    if rounding > 0 and len(dense) > 3:
+        sig = rounding / 2e-4
+        sm = gaussian_filter1d(dense, sig, axis=0, mode="nearest")
+        # keep the ends where they are: blend the smoothing in
+        w = np.minimum(1.0, np.minimum(np.arange(len(dense)), np.arange(len(dense))[::-1]) / (2 * sig))
+        dense = dense + w[:, None] * (sm - dense)
+    length = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
+    n = _samples(0.25 + length / speed, rate)
+    return resample_arclength(dense, progress=min_jerk(n))
+
+
+@dataclass(frozen=True)
+class _AirMove:
+    """The pen's moves through the air of :func:`pen_path`: raised over
+    ``lift_time``, carried at ``travel_speed`` and lowered over
+    ``touchdown_time``, each with a minimum-jerk profile."""
+
+    rate: float
+    lift_time: float
+    touchdown_time: float
+    travel_speed: float
+
+    def __call__(self, a: np.ndarray, b: np.ndarray, h_up: float, up: bool, down: bool
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Pad coordinates and heights of the move from ``a`` to ``b`` at
+        height ``h_up``, rising first if ``up`` and landing if ``down``."""
+        dt = 1.0 / self.rate
         dist = float(np.linalg.norm(b - a))
-        t_up = lift_time if up else 0.0
-        t_dn = touchdown_time if down else 0.0
-        t_mv = max(dist / travel_speed, 0.1)
-        n = count(t_up + t_mv + t_dn)
+        t_up = self.lift_time if up else 0.0
+        t_dn = self.touchdown_time if down else 0.0
+        t_mv = max(dist / self.travel_speed, 0.1)
+        n = _samples(t_up + t_mv + t_dn, self.rate)
         tt = np.arange(n) * dt
         T = (n - 1) * dt
         h = np.full(n, h_up)
         if up:
             k = tt < t_up
             x = tt[k] / t_up
-            h[k] = h_up * x**3 * (10 - 15 * x + 6 * x**2)
+            h[k] = h_up * planar_min_jerk(x)
         if down:
             k = tt > T - t_dn
             x = (T - tt[k]) / t_dn
-            h[k] = h_up * x**3 * (10 - 15 * x + 6 * x**2)
+            h[k] = h_up * planar_min_jerk(x)
         t0, t1 = 0.6 * t_up, T - 0.6 * t_dn
         x = np.clip((tt - t0) / max(t1 - t0, dt), 0.0, 1.0)
-        prog = x**3 * (10 - 15 * x + 6 * x**2)
+        prog = planar_min_jerk(x)
         uv = a + prog[:, None] * (b - a)
         return uv, h
-
-    # approach from above the first stroke's start
-    uv, h = air(S[0][0], S[0][0], lifts[0], up=False, down=True)
-    add(uv, h, -1)
-    n_pause = max(int(round(pause * rate)), 0)
-    for k, P in enumerate(S):
-        if timed:
-            stroke = P
-        else:
-            dense = _densify(P, 2e-4)
-            if rounding > 0 and len(dense) > 3:
-                sig = rounding / 2e-4
-                sm = gaussian_filter1d(dense, sig, axis=0, mode="nearest")
-                # keep the ends where they are: blend the smoothing in
-                w = np.minimum(1.0, np.minimum(np.arange(len(dense)), np.arange(len(dense))[::-1]) / (2 * sig))
-                dense = dense + w[:, None] * (sm - dense)
-            length = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
-            n = count(0.25 + length / speeds[k])
-            stroke = resample_arclength(dense, progress=min_jerk(n))
-        if n_pause:
-            stroke = np.vstack([np.repeat(stroke[:1], n_pause, 0), stroke,
-                                np.repeat(stroke[-1:], n_pause, 0)])
-        add(stroke[1:] if pieces_uv else stroke, np.zeros(len(stroke) - (1 if pieces_uv else 0)), k)
-        nxt = S[k + 1][0] if k + 1 < n_strokes else stroke[-1]
-        uv, h = air(stroke[-1], nxt, lifts[k + 1], up=True, down=k + 1 < n_strokes)
-        add(uv[1:], h[1:], -1)
-    uv = np.vstack(pieces_uv)
-    h = np.concatenate(pieces_h)
-    label = np.concatenate(pieces_l)
-    return PenPath(np.arange(len(h)) * dt, uv, h, label)
 
 
 @dataclass
@@ -371,7 +401,7 @@ def synthesize_session(
         for i, c in enumerate(text):
             ang = np.deg2rad(1.5) * v * rng.standard_normal()
             k = 1.0 + 0.03 * v * rng.standard_normal()
-            Rm = k * np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+            Rm = k * rotation_2d(ang)
             shift = 8e-4 * v * rng.standard_normal(2)
             pace = np.exp(0.1 * v * rng.standard_normal())
             for j, m in enumerate(medians[c]):
@@ -396,6 +426,7 @@ def synthesize_session(
     base = pad.pen_orientation()
     world = pad.to_world(path.uv, path.height)
     if robot:
+        from lfdtext.robot import iiwa, inverse_kinematics   # the extra "robot", at first use
         arm = iiwa() if arm is None else arm
         tilt_axes = base[:, 2][None, :] + wob[:, :1] * base[:, 0] + wob[:, 1:] * base[:, 1]
         q = inverse_kinematics(arm, world, axes=tilt_axes)

@@ -9,8 +9,13 @@ version and the package's source (so that a changed module, even under an
 unchanged version number, is not answered with a library the old code learned). A file that cannot be read,
 fails validation or carries another key is never used: a
 :class:`LibraryCacheWarning` says why, and the library is learned again and
-the file replaced. Files are written to a temporary name and renamed, so a
-reader never sees half a file.
+the file replaced. Any failure to read the file (a damaged zip header
+included) counts as unusable, never as an error. Files are written by
+:meth:`~lfdtext.writing.strokes.StrokeLibrary.save` (a temporary file in the
+same folder, fsynced and renamed, :func:`lfdtext.persistence.atomic_write`),
+so a reader never sees half a file; the writer holds an advisory lock on the
+cache folder meanwhile, and the next call removes the temporary files a
+killed writer left behind (those found while no writer holds the lock).
 
 Two libraries can be cached side by side: the poem's (``teach="poem"``, the
 default) and the one learned from the extended teaching set
@@ -22,9 +27,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
+import time
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 from lfdtext import __version__
 from lfdtext.datasets import CHECKSUMS, data_path
@@ -33,8 +40,14 @@ from lfdtext.writing.playback import default_library
 from lfdtext.writing.strokes import BEND_EDGES, StrokeLibrary
 from lfdtext.writing.teaching import TEACHING_SETS, teaching_library
 
+try:   # the folder lock tells a live writer from a killed one
+    import fcntl
+except ImportError:   # pragma: no cover - not on POSIX
+    fcntl = None
+
 __all__ = ["LibraryCacheWarning", "DATA_FILES", "CACHE_FILE", "CACHE_FILES", "TEACH_DATA_FILES",
-           "default_cache_dir", "source_digest", "library_key", "cached_library"]
+           "TEMP_PATTERNS", "default_cache_dir", "source_digest", "library_key", "cached_library",
+           "remove_abandoned_temporaries"]
 
 #: The shipped data files the default library is learned from.
 DATA_FILES = ("hanzi/medians.npz",)
@@ -44,6 +57,11 @@ CACHE_FILE = "stroke-library.npz"
 CACHE_FILES = {"poem": CACHE_FILE, "extended": "stroke-library-extended.npz"}
 #: The shipped data files each teaching set's library is learned from.
 TEACH_DATA_FILES = {"poem": DATA_FILES, "extended": DATA_FILES + ("charfreq/char_freq.tsv",)}
+#: Temporary files a writer of the cache leaves if it is killed: those of
+#: :func:`lfdtext.persistence.atomic_write` and those of earlier versions.
+TEMP_PATTERNS = tuple(f".{name}.*.tmp" for name in CACHE_FILES.values()) + (".stroke-library-*.npz",)
+#: Without advisory locks (not POSIX), the age (s) after which a temporary file is abandoned.
+TEMP_MAX_AGE_SECONDS = 600.0
 
 
 class LibraryCacheWarning(UserWarning):
@@ -71,17 +89,77 @@ def library_key(settings: dict, data_files: tuple = DATA_FILES) -> str:
     return hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
 
 
+@contextmanager
+def _folder_lock(folder: Path, *, wait: bool) -> Iterator[bool]:
+    """Hold the advisory lock of ``folder``; yields whether it was obtained (``wait=False``
+    gives up at once if another process holds it). Released by the system if we are killed."""
+    if fcntl is None:
+        yield not wait
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            yield False
+            return
+        yield True
+    finally:
+        os.close(fd)
+
+
+def remove_abandoned_temporaries(folder: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files (:data:`TEMP_PATTERNS`) of ``folder`` left by killed writers.
+
+    They are removed only while no writer holds the folder's lock (a writer
+    holds it from before it creates its temporary file until after the
+    rename); without advisory locks, once older than :data:`TEMP_MAX_AGE_SECONDS`.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    root, removed = Path(folder), []
+    if not root.is_dir():
+        return removed
+    with _folder_lock(root, wait=False) as held:
+        if not held:   # a writer is at work: its temporary file is not abandoned
+            return removed
+        for pattern in TEMP_PATTERNS:
+            for tmp in root.glob(pattern):
+                try:
+                    if fcntl is None and time.time() - tmp.stat().st_mtime <= TEMP_MAX_AGE_SECONDS:
+                        continue
+                    if tmp.is_file() and not tmp.is_symlink():
+                        tmp.unlink()
+                        removed.append(tmp)
+                except FileNotFoundError:   # removed by another process meanwhile
+                    pass
+    return removed
+
+
 def _save_atomic(library: StrokeLibrary, path: Path, key: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".stroke-library-", suffix=".npz", dir=path.parent)
-    os.close(fd)
+    with _folder_lock(path.parent, wait=True):
+        library.save(path, metadata={"key": key})   # a temporary file, fsynced and renamed
+
+
+def _read_cached(path: Path, key: str) -> StrokeLibrary | None:
+    """The library of the cache file if it is usable and carries ``key``, else None (warned)."""
     try:
-        library.save(tmp, metadata={"key": key})
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+        lib = StrokeLibrary.load(path)
+        stored = lib.metadata_.get("key")
+    except Exception as exc:   # noqa: BLE001 - any damage (zipfile raises many kinds) is a rebuild
+        warnings.warn(f"the cached stroke library {str(path)!r} is unusable and is rebuilt: "
+                      f"{type(exc).__name__}: {exc}", LibraryCacheWarning, stacklevel=3)
+        return None
+    if stored == key:
+        return lib
+    warnings.warn(f"the cached stroke library {str(path)!r} is stale (made from other "
+                  "data, settings or package code) and is rebuilt",
+                  LibraryCacheWarning, stacklevel=3)
+    return None
 
 
 def cached_library(cache_dir: str | os.PathLike | None = None, *, use_cache: bool = True,
@@ -142,18 +220,14 @@ def cached_library(cache_dir: str | os.PathLike | None = None, *, use_cache: boo
     key = (library_key(key_settings) if teach == "poem"
            else library_key({**key_settings, "teach": teach}, data_files))
     path = Path(default_cache_dir() if cache_dir is None else cache_dir) / CACHE_FILES[teach]
+    try:
+        remove_abandoned_temporaries(path.parent)
+    except OSError:   # an unreadable folder: reading and writing below say so
+        pass
     if path.exists():
-        try:
-            lib = StrokeLibrary.load(path)
-        except ValueError as exc:
-            warnings.warn(f"the cached stroke library is unusable and is rebuilt: {exc}",
-                          LibraryCacheWarning, stacklevel=2)
-        else:
-            if lib.metadata_.get("key") == key:
-                return lib
-            warnings.warn(f"the cached stroke library {str(path)!r} is stale (made from other "
-                          "data, settings or package code) and is rebuilt",
-                          LibraryCacheWarning, stacklevel=2)
+        lib = _read_cached(path, key)
+        if lib is not None:
+            return lib
     lib = learn()
     try:
         _save_atomic(lib, path, key)

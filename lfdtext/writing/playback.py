@@ -16,6 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from lfdtext.datasets import POEM_TAUGHT, load_hanzi_medians
+from lfdtext.planar import min_jerk
 from lfdtext.robot import IKError, default_pad, glyph_to_pad, iiwa, inverse_kinematics
 from lfdtext.validation import check_float
 from lfdtext.writing.composition import GeneratedCharacter, compose_character
@@ -26,7 +27,7 @@ from lfdtext.writing.segmentation import segment_strokes
 from lfdtext.writing.strokes import StrokeLibrary, classify_stroke
 
 __all__ = ["TaughtStrokes", "learn_from_session", "default_library", "WritingPlan",
-           "plan_writing", "plan_pages", "write_text"]
+           "plan_writing", "plan_pages", "iter_page_plans", "write_text"]
 
 
 @dataclass
@@ -148,11 +149,6 @@ def plan_writing(characters: Sequence[GeneratedCharacter], *, arm: Any = None, p
     return WritingPlan(path, world, q, 1.0 / rate, float(np.max(err)))
 
 
-def _min_jerk(n: int) -> np.ndarray:
-    x = np.linspace(0.0, 1.0, n)
-    return x**3 * (10 - 15 * x + 6 * x**2)
-
-
 def _unreachable(exc: IKError, where: str, layout: TextLayout, index: np.ndarray) -> IKError:
     """The IK failure restated with the page, line and character it happened at."""
     k = index[min(exc.index, len(index) - 1)]
@@ -212,73 +208,117 @@ def plan_pages(characters: Sequence[GeneratedCharacter], layout: TextLayout, *, 
     IKError (a ValueError)
         Naming the page, line and character the arm cannot reach.
     """
+    parts = list(iter_page_plans(characters, layout, arm=arm, rate=rate, speed=speed,
+                                 page_lift=page_lift, page_pause=page_pause))
+    if len(parts) == 1:
+        return parts[0]
+    path = PenPath(np.arange(sum(len(w.q) for w in parts)) * (1.0 / rate),
+                   np.vstack([w.path.uv for w in parts]),
+                   np.concatenate([w.path.height for w in parts]),
+                   np.concatenate([w.path.label for w in parts]))
+    return WritingPlan(path, np.vstack([w.positions for w in parts]),
+                       np.vstack([w.q for w in parts]), 1.0 / rate,
+                       max(w.ik_error for w in parts), np.concatenate([w.page for w in parts]))
+
+
+def iter_page_plans(characters: Sequence[GeneratedCharacter], layout: TextLayout, *,
+                    arm: Any = None, rate: float = 50.0, speed: float = 0.06,
+                    page_lift: float = 0.08, page_pause: float = 2.0):
+    """:func:`plan_pages` one page at a time: an iterator of one :class:`WritingPlan` per page.
+
+    The plan of page ``p`` holds, in order, the change of sheet before it (the
+    hold clear of the pad and the move to above its first stroke, from the
+    second page on), its writing, and the rise of the pen after it (but for
+    the last page). Laid end to end they are the plan :func:`plan_pages`
+    returns, sample for sample; each starts and ends at rest, so that each
+    can be re-timed on its own (:func:`~lfdtext.robot.timing.time_scale`),
+    and only one page's plan is held at a time. The arguments are those of
+    :func:`plan_pages` and are checked when the function is called; the
+    inverse kinematics of a page is solved when the iterator reaches it.
+
+    Yields
+    ------
+    WritingPlan
+        With ``page`` set; its ``path.t`` counts from 0 and its stroke labels
+        go on from those of the pages before.
+    """
     if not isinstance(layout, TextLayout):
         raise TypeError(f"layout must be a TextLayout, got {type(layout).__name__}")
     rate = check_float(rate, "rate", minimum=0.0, strict_minimum=True)
     page_lift = check_float(page_lift, "page_lift", minimum=0.0)
     page_pause = check_float(page_pause, "page_pause", minimum=0.0)
-    arm = iiwa() if arm is None else arm
-    pad = layout.pad
     if len(characters) != len(layout.chars):
         raise ValueError(f"characters must have one entry per character of the layout "
                          f"({len(layout.chars)}), got {len(characters)}")
-    dt = 1.0 / rate
-    parts, n_strokes = [], 0
-    for p in range(layout.n_pages):
-        idx = layout.on_page(p)
-        try:
-            plan = plan_writing([characters[i] for i in idx], arm=arm, pad=pad,
-                                char_size=layout.char_size, rate=rate, speed=speed,
-                                centres=layout.centres[idx])
-        except IKError as exc:
-            raise _unreachable(exc, f"page {p + 1}", layout,
-                               _sample_chars(characters, idx, layout, rate, speed)) from None
+    arm = iiwa() if arm is None else arm
+    return _page_parts(characters, layout, arm, rate, speed, page_lift, page_pause)
+
+
+def _plan_page(characters, layout: TextLayout, p: int, arm: Any, rate: float,
+               speed: float) -> WritingPlan:
+    """:func:`plan_writing` of page ``p`` alone; an IK failure names the page and character."""
+    idx = layout.on_page(p)
+    try:
+        return plan_writing([characters[i] for i in idx], arm=arm, pad=layout.pad,
+                            char_size=layout.char_size, rate=rate, speed=speed,
+                            centres=layout.centres[idx])
+    except IKError as exc:
+        raise _unreachable(exc, f"page {p + 1}", layout,
+                           _sample_chars(characters, idx, layout, rate, speed)) from None
+
+
+def _lift_off(arm: Any, pad: Any, plan: WritingPlan, rate: float, page_lift: float) -> np.ndarray:
+    """Joint path of the pen rising from the page's last point to ``page_lift`` above the pad."""
+    s = min_jerk(np.linspace(0.0, 1.0, max(int(round(1.0 * rate)), 2)))[1:]
+    h_end = float(plan.path.height[-1])
+    up = plan.positions[-1] + np.outer(s * max(page_lift - h_end, 0.0), pad.normal)
+    return inverse_kinematics(arm, up, q0=plan.q[-1], axes=pad.pen_axis)
+
+
+def _page_change(arm: Any, pad: Any, q_from: np.ndarray, nxt: WritingPlan, rate: float,
+                 page_lift: float, page_pause: float) -> np.ndarray:
+    """Joint path of the hold at ``q_from``, the joint move and the descent onto the next page."""
+    s = min_jerk(np.linspace(0.0, 1.0, max(int(round(1.0 * rate)), 2)))[1:]
+    h_start = float(nxt.path.height[0])
+    down = nxt.positions[0] + np.outer(s * max(page_lift - h_start, 0.0), pad.normal)
+    # solved backwards, from the next page's first point up
+    q_down = inverse_kinematics(arm, down, q0=nxt.q[0], axes=pad.pen_axis)[::-1]
+    span = float(np.max(np.abs(q_down[0] - q_from)))
+    n_joint = max(int(round((1.0 + 2.0 * span) * rate)), 2)
+    q_move = q_from + np.outer(min_jerk(np.linspace(0.0, 1.0, n_joint))[1:-1], q_down[0] - q_from)
+    q_hold = np.repeat(q_from[None, :], max(int(round(page_pause * rate)), 1), axis=0)
+    return np.vstack([q_hold, q_move, q_down])
+
+
+def _page_parts(characters, layout: TextLayout, arm: Any, rate: float, speed: float,
+                page_lift: float, page_pause: float):
+    """The generator behind :func:`iter_page_plans` (arguments already checked)."""
+    dt, pad, n_pages = 1.0 / rate, layout.pad, layout.n_pages
+    n_strokes, q_lifted = 0, None
+    for p in range(n_pages):
+        plan = _plan_page(characters, layout, p, arm, rate, speed)
         label = np.where(plan.path.label >= 0, plan.path.label + n_strokes, -1)
         n_strokes += int(plan.path.label.max()) + 1
-        parts.append((plan, label))
-    if len(parts) == 1:
-        plan, label = parts[0]
-        return WritingPlan(plan.path, plan.positions, plan.q, dt, plan.ik_error,
-                           np.zeros(len(plan.q), dtype=int))
-
-    normal = pad.normal
-    n_move = max(int(round(1.0 * rate)), 2)
-    q_all, pos_all, lab_all, page_all, errs = [], [], [], [], []
-    for p, (plan, label) in enumerate(parts):
-        q_all.append(plan.q)
-        pos_all.append(plan.positions)
-        lab_all.append(label)
-        page_all.append(np.full(len(plan.q), p))
-        errs.append(plan.ik_error)
-        if p + 1 == len(parts):
-            break
-        nxt = parts[p + 1][0]
-        # up from this page's last point, and (solved backwards) down to the next page's first
-        h_end = float(plan.path.height[-1])
-        h_start = float(nxt.path.height[0])
-        s = _min_jerk(n_move)[1:]
-        up = plan.positions[-1] + np.outer(s * max(page_lift - h_end, 0.0), normal)
-        down = nxt.positions[0] + np.outer(s * max(page_lift - h_start, 0.0), normal)
-        q_up = inverse_kinematics(arm, up, q0=plan.q[-1], axes=pad.pen_axis)
-        q_down = inverse_kinematics(arm, down, q0=nxt.q[0], axes=pad.pen_axis)[::-1]
-        span = float(np.max(np.abs(q_down[0] - q_up[-1])))
-        n_joint = max(int(round((1.0 + 2.0 * span) * rate)), 2)
-        q_move = q_up[-1] + np.outer(_min_jerk(n_joint)[1:-1], q_down[0] - q_up[-1])
-        q_hold = np.repeat(q_up[-1:], max(int(round(page_pause * rate)), 1), axis=0)
-        q_change = np.vstack([q_hold, q_move, q_down])
-        q_all.append(q_up)
-        q_all.append(q_change)
-        pos_up = arm.forward_kinematics(q_up)[0]
-        pos_change = arm.forward_kinematics(q_change)[0]
-        pos_all += [pos_up, pos_change]
-        lab_all += [np.full(len(q_up), -1), np.full(len(q_change), -1)]
-        page_all += [np.full(len(q_up), p), np.full(len(q_change), p + 1)]
-    q = np.vstack(q_all)
-    positions = np.vstack(pos_all)
-    uv, height = pad.to_pad(positions)
-    label = np.concatenate(lab_all)
-    path = PenPath(np.arange(len(q)) * dt, uv, height, label)
-    return WritingPlan(path, positions, q, dt, float(max(errs)), np.concatenate(page_all))
+        if n_pages == 1:
+            yield WritingPlan(plan.path, plan.positions, plan.q, dt, plan.ik_error,
+                              np.zeros(len(plan.q), dtype=int))
+            return
+        qs, pos, labels = [plan.q], [plan.positions], [label]
+        if q_lifted is not None:
+            q_change = _page_change(arm, pad, q_lifted, plan, rate, page_lift, page_pause)
+            qs.insert(0, q_change)
+            pos.insert(0, arm.forward_kinematics(q_change)[0])
+            labels.insert(0, np.full(len(q_change), -1))
+        if p + 1 < n_pages:
+            q_up = _lift_off(arm, pad, plan, rate, page_lift)
+            q_lifted = q_up[-1]
+            qs.append(q_up)
+            pos.append(arm.forward_kinematics(q_up)[0])
+            labels.append(np.full(len(q_up), -1))
+        q, positions = np.vstack(qs), np.vstack(pos)
+        uv, height = pad.to_pad(positions)
+        path = PenPath(np.arange(len(q)) * dt, uv, height, np.concatenate(labels))
+        yield WritingPlan(path, positions, q, dt, plan.ik_error, np.full(len(q), p))
 
 
 def write_text(text: str, html: str | os.PathLike | None = None, *, library: StrokeLibrary | None = None,

@@ -169,41 +169,62 @@ def segment_strokes(
     moving[1:] |= jumps
     touching = z <= lo + band
     if contact_tolerance is None:
-        # pad noise from the differences between consecutive samples near the
-        # contact level only (the lifts inflate the global estimate); the band
-        # shrinks with the estimate until it settles
-        # (median absolute deviation); the tolerance then uses the standard
-        # deviation of the differences within the settled band
-        sigma_pad, dp = sigma, d
-        for _ in range(10):
-            near = z <= lo + 6.0 * max(sigma_pad, 2.5e-6)
-            both = near[:-1] & near[1:]
-            if both.sum() < 8:
-                break
-            dp = d[both]
-            new = 1.4826 * np.median(np.abs(dp - np.median(dp))) / np.sqrt(2.0)
-            if new >= sigma_pad * (1.0 - 1e-3):
-                break
-            sigma_pad = new
-        spread = float(np.std(dp)) / np.sqrt(2.0) if dp.size >= 8 else sigma_pad
-        tol = 3.5 * max(min(spread, 2.0 * sigma_pad), 2.5e-6)
-        pad_level = float(np.median(z[near])) if near.any() else float(lo)
+        tol, pad_level = _pad_tolerance(z, d, lo, sigma)
     else:
         tol = check_float(contact_tolerance, "contact_tolerance", minimum=0.0, strict_minimum=True)
         pad_level = float(np.median(z[touching]))
-    # pen-down candidates: runs at the contact level; a gap between two runs is
-    # a pen lift only if the pen moved sharply in it (xi = +1), else the runs merge
-    runs = _runs(touching)
+    found = _difference_cuts(z, touching, moving, sigma)
+    if not refine:
+        return [(a, b) for a, b, _, _ in found if b - a >= min_length]
+    return _refine_cuts(z, found, pad_level, tol, min_length)
+
+
+def _pad_tolerance(z: np.ndarray, d: np.ndarray, lo: float, sigma: float) -> tuple[float, float]:
+    """Pad band of the refinement and the pad's level, from the noise of the
+    samples near the contact level ``lo`` (``d``: the differences of ``z``;
+    ``sigma``: their global noise level).
+
+    The pad noise comes from the differences between consecutive samples
+    near the contact level only (the lifts inflate the global estimate); the
+    band shrinks with the estimate until it settles (median absolute
+    deviation); the tolerance then uses the standard deviation of the
+    differences within the settled band.
+    """
+    sigma_pad, dp = sigma, d
+    for _ in range(10):
+        near = z <= lo + 6.0 * max(sigma_pad, 2.5e-6)
+        both = near[:-1] & near[1:]
+        if both.sum() < 8:
+            break
+        dp = d[both]
+        new = 1.4826 * np.median(np.abs(dp - np.median(dp))) / np.sqrt(2.0)
+        if new >= sigma_pad * (1.0 - 1e-3):
+            break
+        sigma_pad = new
+    spread = float(np.std(dp)) / np.sqrt(2.0) if dp.size >= 8 else sigma_pad
+    tol = 3.5 * max(min(spread, 2.0 * sigma_pad), 2.5e-6)
+    pad_level = float(np.median(z[near])) if near.any() else float(lo)
+    return tol, pad_level
+
+
+def _difference_cuts(z: np.ndarray, touching: np.ndarray, moving: np.ndarray,
+                     sigma: float) -> list[tuple[int, int, int, int]]:
+    """The difference method's strokes as ``(start, stop, run_start, run_stop)``.
+
+    Pen-down candidates are the runs at the contact level (``touching``); a
+    gap between two runs is a pen lift only if the pen moved sharply in it
+    (``moving``, xi = +1), else the runs merge. Each cut then drops the ends
+    where the pen is still moving sharply, then the samples above the run's
+    own contact level.
+    """
     merged: list[list[int]] = []
-    for a, b in runs:
+    for a, b in _runs(touching):
         if merged and not moving[merged[-1][1]:a].any():
             merged[-1][1] = b
         else:
             merged.append([a, b])
     found = []
     for ra, rb in merged:
-        # the difference method's cut: drop the ends where the pen is still
-        # moving sharply, then the samples above the run's own contact level
         a, b = ra, rb
         while a < b and moving[a]:
             a += 1
@@ -215,9 +236,15 @@ def segment_strokes(
             if on.size:
                 a, b = a + int(on[0]), a + int(on[-1]) + 1
         found.append((a, b, ra, rb))
-    if not refine:
-        return [(a, b) for a, b, _, _ in found if b - a >= min_length]
-    # refinement: each cut moves to the contact, never past the lift's highest point
+    return found
+
+
+def _refine_cuts(z: np.ndarray, found: list[tuple[int, int, int, int]], pad_level: float,
+                 tol: float, min_length: int) -> list[tuple[int, int]]:
+    """Each cut of :func:`_difference_cuts` moved to the contact (samples at
+    most ``tol`` above the stroke's level), never past the lift's highest
+    point; strokes shorter than ``min_length`` are dropped."""
+    n = z.size
     out = []
     for i, (a, b, ra, rb) in enumerate(found):
         left = 0 if i == 0 else found[i - 1][3] + int(np.argmax(z[found[i - 1][3]:ra])) + 1

@@ -31,15 +31,16 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
 from lfdtext.align import arclength, dtw_align, resample, resample_arclength
-from lfdtext.base import BaseEstimator, check_is_fitted
+from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.dmp import DMP, similarity_matrix
 from lfdtext.gmr import GMR
-from lfdtext.persistence import json_safe_params, load_model, save_model
+from lfdtext.persistence import SavedState, check_values, json_safe_params
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 from lfdtext.writing.compound import HOOK, split_stroke
 
@@ -307,7 +308,7 @@ class StrokePrimitive:
         return self.dmp.rollout(start=start, goal=goal, duration=duration)[1]
 
 
-class StrokeLibrary(BaseEstimator):
+class StrokeLibrary(SaveLoadMixin, BaseEstimator):
     """One generalised stroke (GMR over aligned repeats, then a DMP) per stroke type.
 
     Parameters
@@ -584,8 +585,11 @@ class StrokeLibrary(BaseEstimator):
         # the one place that turns a generalised path into its DMP (fit and load agree)
         return DMP(self.n_basis, variant=self.dmp_variant, scaling="similarity").fit(t, path)
 
-    def save(self, path: str | os.PathLike, *, metadata: dict | None = None) -> None:
-        """Write the fitted library to an ``.npz`` file (no pickle), see :mod:`lfdtext.persistence`.
+    _fitted_attribute = "primitives_"
+
+    def save(self, path: str | os.PathLike, *, metadata: dict | None = None) -> Path:
+        """Write the fitted library to an ``.npz`` file (no pickle) atomically,
+        see :meth:`lfdtext.base.SaveLoadMixin.save`.
 
         Each primitive (and the hook, if one was taught) is stored as its time
         grid, mean path, aligned repeats and chord; its DMP is fitted again from the path on :meth:`load`
@@ -597,8 +601,18 @@ class StrokeLibrary(BaseEstimator):
         metadata : dict, optional
             Plain JSON values stored beside the parameters (e.g. a cache key)
             and returned by :meth:`load` as ``metadata_``.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
         """
-        check_is_fitted(self, "primitives_")
+        return super().save(path, metadata=metadata)
+
+    def _state(self, *, metadata: dict | None = None) -> tuple[dict[str, np.ndarray], dict]:
+        if metadata is not None and not isinstance(metadata, dict):
+            raise TypeError("metadata must be a dict of JSON values, got "
+                            f"{type(metadata).__name__}")
         arrays: dict[str, np.ndarray] = {}
         hook = getattr(self, "hook_", None)
         stored = dict(self.primitives_, **({HOOK: hook} if hook is not None else {}))
@@ -618,50 +632,42 @@ class StrokeLibrary(BaseEstimator):
                                for (k, b) in contexts],
                   "hook_count": int(getattr(self, "hook_count_", 0)) if hook is not None else 0,
                   "metadata": {} if metadata is None else dict(metadata)}
-        save_model(path, "StrokeLibrary", arrays, params)
+        return arrays, params
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "StrokeLibrary":
-        """Read a library written by :meth:`save`, validating every entry.
+    def _from_state(cls, state: SavedState) -> "StrokeLibrary":
+        """The library of a file written by :meth:`save` (``load`` then gives it
+        ``metadata_``, the ``metadata`` given to :meth:`save`).
 
-        Returns
-        -------
-        StrokeLibrary
-            Fitted, with ``metadata_``: the ``metadata`` given to :meth:`save`.
-
-        Raises
-        ------
-        ValueError
-            Naming the file and the problem: unreadable or truncated file,
-            another model kind, unknown stroke types, missing arrays, arrays of
-            the wrong shape or with non-finite values, counts that disagree
-            with the stored repeats.
+        Refuses unknown stroke types, missing or unexpected arrays, arrays of
+        the wrong shape or with non-finite or huge values, counts that
+        disagree with the stored repeats, time grids not increasing from 0.
         """
-        arrays, params = load_model(path, "StrokeLibrary")
-        where = f"path: {str(path)!r}"
+        params = state.params
+        arrays = {name: state.raw(name) for name in state.names()}
         try:
-            lib = cls(**params["estimator"])
+            lib = state.build(cls, params["estimator"])
             kinds, counts, meta = params["kinds"], params["counts"], params["metadata"]
             n_hooks = params.get("hook_count", 0)
             ctx = params.get("contexts", [])
         except (KeyError, TypeError) as exc:
-            raise ValueError(f"{where}: damaged parameters ({type(exc).__name__}: {exc})") from None
+            raise ValueError(f"damaged parameters ({type(exc).__name__}: {exc})") from None
         if not isinstance(kinds, list) or not kinds or not set(kinds) <= set(STROKE_TYPES):
-            raise ValueError(f"{where}: the stroke kinds must be a non-empty list among "
+            raise ValueError("the stroke kinds must be a non-empty list among "
                              f"{STROKE_TYPES}, got {kinds!r}")
         if not isinstance(counts, dict) or set(counts) != set(kinds) or not all(
                 isinstance(c, int) and c >= 1 for c in counts.values()):
-            raise ValueError(f"{where}: counts must give a positive integer for each kind")
+            raise ValueError("counts must give a positive integer for each kind")
         if not isinstance(meta, dict):
-            raise ValueError(f"{where}: metadata must be a JSON object")
+            raise ValueError("metadata must be a JSON object")
         if not isinstance(n_hooks, int) or isinstance(n_hooks, bool) or n_hooks < 0:
-            raise ValueError(f"{where}: hook_count must be a non-negative integer, got {n_hooks!r}")
+            raise ValueError(f"hook_count must be a non-negative integer, got {n_hooks!r}")
         ctx_ok = isinstance(ctx, list) and all(
             isinstance(e, list) and len(e) == 3 and e[0] in STROKE_TYPES
             and all(isinstance(x, int) and not isinstance(x, bool) for x in e[1:])
             and 0 <= e[1] <= len(BEND_EDGES) and e[2] >= 1 for e in ctx)
         if not ctx_ok or len({(e[0], e[1]) for e in ctx}) != len(ctx):
-            raise ValueError(f"{where}: contexts must be distinct [kind, bend bin, count] entries "
+            raise ValueError("contexts must be distinct [kind, bend bin, count] entries "
                              f"with a kind among {STROKE_TYPES}, a bin in 0..{len(BEND_EDGES)} "
                              "and a positive count")
         n = check_int(lib.n_points, "n_points", minimum=10)
@@ -673,7 +679,7 @@ class StrokeLibrary(BaseEstimator):
         counts.update({f"{k}@{b}": c for k, b, c in ctx})
         expected = {f"{k}.{a}" for k in stored for a in ("t", "path", "repeats", "chord")}
         if set(arrays) != expected:
-            raise ValueError(f"{where}: arrays {sorted(set(arrays) ^ expected)} are missing "
+            raise ValueError(f"arrays {sorted(set(arrays) ^ expected)} are missing "
                              "or unexpected")
         lib.primitives_, lib.counts_ = {}, {}
         lib.hook_, lib.hook_count_ = None, 0
@@ -684,13 +690,13 @@ class StrokeLibrary(BaseEstimator):
             shapes_ok = (t.shape == (n,) and P.shape == (n, 2) and R.shape == (counts[k], n, 2)
                          and chord.shape == ())
             if not shapes_ok:
-                raise ValueError(f"{where}: the arrays of {k!r} have shapes {t.shape}, {P.shape}, "
+                raise ValueError(f"the arrays of {k!r} have shapes {t.shape}, {P.shape}, "
                                  f"{R.shape}, {chord.shape}; expected ({n},), ({n}, 2), "
                                  f"({counts[k]}, {n}, 2), ()")
-            if not all(np.isfinite(a).all() for a in (t, P, R, chord)):
-                raise ValueError(f"{where}: the arrays of {k!r} hold NaN or infinity")
+            for a, name in zip((t, P, R, chord), ("t", "path", "repeats", "chord")):
+                check_values(a, f"{k}.{name}")
             if not (float(chord) > 0.0 and t[0] == 0.0 and np.all(np.diff(t) > 0)):
-                raise ValueError(f"{where}: {k!r} needs a positive chord and a time grid "
+                raise ValueError(f"{k!r} needs a positive chord and a time grid "
                                  "increasing from 0")
             prim = StrokePrimitive(ctx_names[k][0] if k in ctx_names else k, t, P, R, float(chord),
                                    lib._make_dmp(t, P))

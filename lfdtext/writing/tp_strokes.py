@@ -44,15 +44,16 @@ from __future__ import annotations
 
 import os
 import warnings
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
 from lfdtext.align import dtw_align, resample, resample_arclength
-from lfdtext.base import BaseEstimator, check_is_fitted
+from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.datasets import load_hanzi_medians
 from lfdtext.mixture import ConvergenceWarning
-from lfdtext.persistence import json_safe_params, load_model, save_model
+from lfdtext.persistence import SavedState, json_safe_params
 from lfdtext.tpgmm import TPGMR, time_frames
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 from lfdtext.writing.composition import GeneratedCharacter, component_parts
@@ -331,7 +332,7 @@ def _generate(model: TPGMR, A: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
     return model.predict(np.linspace(0.0, 1.0, n), A, b)
 
 
-class TPStrokeLibrary(BaseEstimator):
+class TPStrokeLibrary(SaveLoadMixin, BaseEstimator):
     """One time-driven TP-GMR per stroke type, with start and end frames (1).
 
     The counterpart of :class:`lfdtext.writing.strokes.StrokeLibrary`: the same
@@ -418,8 +419,11 @@ class TPStrokeLibrary(BaseEstimator):
         return self
 
     # ------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike, *, metadata: dict | None = None) -> None:
-        """Write the fitted library to an ``.npz`` file (no pickle), see :mod:`lfdtext.persistence`.
+    _fitted_attribute = "models_"
+
+    def save(self, path: str | os.PathLike, *, metadata: dict | None = None) -> Path:
+        """Write the fitted library to an ``.npz`` file (no pickle) atomically,
+        see :meth:`lfdtext.base.SaveLoadMixin.save`.
 
         Each type's TP-GMM is stored by its weights, per-frame means and
         covariances; the TP-GMRs are rebuilt from them on :meth:`load`, so
@@ -431,10 +435,18 @@ class TPStrokeLibrary(BaseEstimator):
         metadata : dict, optional
             Plain JSON values stored beside the parameters and returned by
             :meth:`load` as ``metadata_``.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
         """
-        check_is_fitted(self, "models_")
+        return super().save(path, metadata=metadata)
+
+    def _state(self, *, metadata: dict | None = None) -> tuple[dict[str, np.ndarray], dict]:
         if metadata is not None and not isinstance(metadata, dict):
-            raise TypeError(f"metadata must be a dict of JSON values, got {type(metadata).__name__}")
+            raise TypeError("metadata must be a dict of JSON values, got "
+                            f"{type(metadata).__name__}")
         arrays: dict[str, np.ndarray] = {}
         models: dict[str, dict] = {}
         for kind, model in self.models_.items():
@@ -444,60 +456,52 @@ class TPStrokeLibrary(BaseEstimator):
                   "kinds": list(self.models_), "counts": dict(self.counts_),
                   "turns": {k: [float(a), float(b)] for k, (a, b) in self.turns_.items()},
                   "models": models, "metadata": {} if metadata is None else dict(metadata)}
-        save_model(path, "TPStrokeLibrary", arrays, params)
+        return arrays, params
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "TPStrokeLibrary":
-        """Read a library written by :meth:`save`, validating every entry.
+    def _from_state(cls, state: SavedState) -> "TPStrokeLibrary":
+        """The library of a file written by :meth:`save` (with ``metadata_``, the
+        ``metadata`` given to :meth:`save`).
 
-        Returns
-        -------
-        TPStrokeLibrary
-            Fitted, with ``metadata_``: the ``metadata`` given to :meth:`save`.
-
-        Raises
-        ------
-        ValueError
-            Naming the file and the problem: unreadable file, another model
-            kind, unknown stroke types, counts or turns that are missing or
-            not numbers, missing or unexpected arrays, or mixture parameters
-            that are not a valid TP-GMM (shapes, weights, covariances).
+        Refuses unknown stroke types, counts or turns that are missing or not
+        numbers, missing or unexpected arrays, or mixture parameters that are
+        not a valid TP-GMM (see :meth:`lfdtext.tpgmm.TPGMR._from_state`).
         """
-        arrays, params = load_model(path, "TPStrokeLibrary")
-        where = f"path: {str(path)!r}"
+        params = state.params
+        arrays = set(state.names())
         try:
-            lib = cls(**params["estimator"])
+            lib = state.build(cls, params["estimator"])
             kinds, counts, turns = params["kinds"], params["counts"], params["turns"]
             models, meta = params["models"], params["metadata"]
         except (KeyError, TypeError) as exc:
-            raise ValueError(f"{where}: damaged parameters ({type(exc).__name__}: {exc})") from None
+            raise ValueError(f"damaged parameters ({type(exc).__name__}: {exc})") from None
         if not isinstance(kinds, list) or not kinds or not set(kinds) <= set(STROKE_TYPES) \
                 or len(set(kinds)) != len(kinds):
-            raise ValueError(f"{where}: the stroke kinds must be a non-empty list of distinct "
+            raise ValueError("the stroke kinds must be a non-empty list of distinct "
                              f"types among {STROKE_TYPES}, got {kinds!r}")
         if not isinstance(counts, dict) or set(counts) != set(kinds) or not all(
                 isinstance(c, int) and not isinstance(c, bool) and c >= 1
                 for c in counts.values()):
-            raise ValueError(f"{where}: counts must give a positive integer for each kind")
+            raise ValueError("counts must give a positive integer for each kind")
         if not isinstance(turns, dict) or set(turns) != set(kinds) or not all(
                 isinstance(t, list) and len(t) == 2
                 and all(isinstance(a, (int, float)) and not isinstance(a, bool)
                         and np.isfinite(a) for a in t) for t in turns.values()):
-            raise ValueError(f"{where}: turns must give two finite angles for each kind")
+            raise ValueError("turns must give two finite angles for each kind")
         if not isinstance(models, dict) or set(models) != set(kinds):
-            raise ValueError(f"{where}: the model parameters must be given for each kind")
+            raise ValueError("the model parameters must be given for each kind")
         if not isinstance(meta, dict):
-            raise ValueError(f"{where}: metadata must be a JSON object")
+            raise ValueError("metadata must be a JSON object")
         expected = {f"{k}.{name}" for k in kinds for name in TPGMR._STATE_NAMES}
-        if set(arrays) != expected:
-            raise ValueError(f"{where}: arrays {sorted(set(arrays) ^ expected)} are missing "
+        if arrays != expected:
+            raise ValueError(f"arrays {sorted(arrays ^ expected)} are missing "
                              "or unexpected")
         lib.models_, lib.counts_, lib.turns_ = {}, {}, {}
         for kind in kinds:
             try:
-                model = TPGMR._from_state(arrays, models[kind], prefix=f"{kind}.")
+                model = TPGMR._from_state(state.sub(f"{kind}.", models[kind]))
             except (KeyError, TypeError, ValueError) as exc:
-                raise ValueError(f"{where}: the model of {kind!r} is damaged "
+                raise ValueError(f"the model of {kind!r} is damaged "
                                  f"({type(exc).__name__}: {exc})") from None
             lib.models_[kind] = model
             lib.counts_[kind] = counts[kind]
