@@ -11,12 +11,16 @@ A long text flows onto lines and pages; ``--trajectory out.csv`` saves the joint
 trajectory, re-timed so that the arm's joint limits hold (``--rate``, ``--margin``,
 ``--ramp-time``, ``--time-scaling``), ``--pages DIR`` one trajectory per page and ``--speed-figure`` the
 joint speeds against the limits. The text is planned, re-timed and written one page at a
-time, so that memory stays that of a page however long the text.
+time, so that memory stays that of a page however long the text. ``lfdtext teach FILE --out
+LIB.npz`` learns a hand's letters from recorded ink (InkML or JSON, as the book's recorder
+page writes them); ``lfdtext write TEXT --library LIB.npz`` then writes with those letters,
+laid out, timed and saved as the characters are.
 
 Errors: a mistake in the command line (an option out of its range, stated in ``--help``; an
 output in a folder that does not exist or cannot be written, onto a folder, or with an
 ending it cannot have; a character without stroke data; a text the arm cannot reach; more
-work than :data:`MAX_ROWS`) is one line on stderr naming the option, with exit status 2,
+work than :data:`MAX_ROWS`; an ink file that cannot be read, a letter with too few samples, a
+letter the library lacks) is one line on stderr naming the option, with exit status 2,
 found before anything is planned where it can be. Outputs are written to temporary files
 beside them and renamed only when every output of the run is complete; on any failure none
 is left. Any other failure is an internal error: one line and exit status 1, or its
@@ -45,8 +49,11 @@ from lfdtext.robot import IKError, default_pad, glyph_to_pad, iiwa
 from lfdtext.robot.timing import (TimedTrajectory, binding_limit, iiwa_limits, plot_joint_speeds,
                                   time_scale, trajectory_header, trajectory_metadata,
                                   write_trajectory_rows)
+from lfdtext.robot.workspace import GLYPH_CENTRE
 from lfdtext.writing import LibraryCacheWarning, cached_library, character_distance
-from lfdtext.writing.composition import compose_character
+from lfdtext.writing.composition import GeneratedCharacter, compose_character
+from lfdtext.writing.hands import LetterLibrary
+from lfdtext.writing.ink import read_ink
 from lfdtext.writing.layout import layout_text
 from lfdtext.writing.playback import iter_page_plans
 from lfdtext.writing.teaching import TEACHING_SETS
@@ -132,7 +139,12 @@ MAX_ROWS = 20_000_000
 MAX_WHOLE_TEXT = 300
 #: File name endings each output accepts.
 OUTPUT_SUFFIXES = {"--trajectory": (".csv",), "--svg": (".svg",), "--html": (".html", ".htm"),
-                   "--png": (".png", ".pdf", ".svg"), "--speed-figure": (".png", ".pdf", ".svg")}
+                   "--png": (".png", ".pdf", ".svg"), "--speed-figure": (".png", ".pdf", ".svg"),
+                   "--out": (".npz",)}
+#: Larger side, in glyph units (the box is 1024), of a taught letter written in its box: the
+#: mean larger side of the medians of the poem's ten taught characters (830; from 734 to 907),
+#: so that letters fill a box as the characters do.
+LETTER_SIDE = 830.0
 
 
 class UsageError(ValueError):
@@ -349,14 +361,16 @@ def _save_png(gen, path: str, per_row: int = 10) -> None:
 
     cjk = use_cjk_font() is not None
     n = len(gen)
+    deck = 2 if any(g.reference for g in gen) else 1   # taught letters have no reference row
     cols, lines = min(n, per_row), -(-n // per_row)
-    fig, axes = plt.subplots(2 * lines, cols, figsize=(1.6 * cols + 0.4, 3.4 * lines),
+    fig, axes = plt.subplots(deck * lines, cols, figsize=(1.6 * cols + 0.4, 1.7 * deck * lines),
                              squeeze=False)
-    for ax in axes[-2:, n % cols:].ravel() if n % cols else ():
+    for ax in axes[-deck:, n % cols:].ravel() if n % cols else ():
         ax.set_axis_off()   # the unused boxes of a short last line
     for i, g in enumerate(gen):
-        top, j = 2 * (i // per_row), i % per_row
-        for row, strokes, colour in ((top, g.strokes, "C0"), (top + 1, g.reference, "0.35")):
+        top, j = deck * (i // per_row), i % per_row
+        rows = ((top, g.strokes, "C0"), (top + 1, g.reference, "0.35"))[:deck]
+        for row, strokes, colour in rows:
             ax = axes[row, j]
             for S in strokes:
                 ax.plot(S[:, 0], S[:, 1], color=colour, lw=2.0, solid_capstyle="round")
@@ -365,10 +379,12 @@ def _save_png(gen, path: str, per_row: int = 10) -> None:
             ax.set_aspect("equal")
             ax.set_xticks([])
             ax.set_yticks([])
-        axes[top, j].set_title(g.char if cjk else f"U+{ord(g.char):04X}", fontsize=9)
-    for top in range(0, 2 * lines, 2):
+        axes[top, j].set_title(g.char if cjk or g.char.isascii() else f"U+{ord(g.char):04X}",
+                               fontsize=9)
+    for top in range(0, deck * lines, deck):
         axes[top, 0].set_ylabel("written")
-        axes[top + 1, 0].set_ylabel("reference")
+        if deck == 2:
+            axes[top + 1, 0].set_ylabel("reference")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -442,7 +458,7 @@ def _joined(trajs: list, starts: list) -> TimedTrajectory:
 
 def _metadata(args: argparse.Namespace) -> dict:
     return {"text": args.text, "char_size_m": args.char_size, "pen_speed_m_s": args.pen_speed,
-            "time_scaling": args.time_scaling,
+            "time_scaling": args.time_scaling, "letter_library": args.library,
             "columns_note": "pen_down: 1 while the pen is on the pad; page: the sheet "
                             "written on (from 0), it changes while the arm holds still "
                             "clear of the pad"}
@@ -546,8 +562,46 @@ def _report_timing(args: argparse.Namespace, run: dict) -> None:
           f"(margin {args.margin:g}), {totals.rows} samples, re-timed in {run['seconds']:.1f} s")
 
 
+def _letter_characters(library: LetterLibrary, chars: Sequence[str]) -> list[GeneratedCharacter]:
+    """Each taught letter of ``chars`` as a character in glyph units, for the Chinese pen path.
+
+    The letter's strokes (rolled out in its unit box) are scaled so that their
+    larger side is :data:`LETTER_SIDE` glyph units and centred in the glyph
+    box; a letter has no reference medians.
+    """
+    done: dict[str, GeneratedCharacter] = {}
+    for c in dict.fromkeys(chars):
+        strokes = library.generate(c)
+        pts = np.concatenate(strokes)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        scale = LETTER_SIDE / max(float(np.max(hi - lo)), 1e-12)
+        glyph = [(S - (lo + hi) / 2) * scale + GLYPH_CENTRE for S in strokes]
+        done[c] = GeneratedCharacter(c, glyph, ["letter"] * len(glyph), [], method="letter")
+    return [done[c] for c in chars]
+
+
+def _compose_letters(args: argparse.Namespace, t0: float):
+    """``_compose`` for ``--library``: the text written with the letters of a taught hand."""
+    try:
+        library = LetterLibrary.load(args.library)
+    except ValueError as exc:
+        raise UsageError(f"--library: {exc}") from None
+    try:
+        layout = layout_text(args.text, char_size=args.char_size)   # checks the text
+        library.write("".join(dict.fromkeys(layout.chars)))   # names the letters not taught
+    except ValueError as exc:
+        raise UsageError(f"TEXT: {str(exc).removeprefix('text: ')}") from None
+    gen = _letter_characters(library, layout.chars)
+    _check_work(args, layout, {g.char: g.strokes for g in gen})   # the strokes stand for medians
+    print(f"letter library {args.library} ready in {time.perf_counter() - t0:.1f} s "
+          f"({len(library.letters_)} letters: {''.join(sorted(library.letters_))})")
+    return layout, gen
+
+
 def _compose(args: argparse.Namespace, t0: float):
     """The text's layout (checked with the size of the work) and its characters written."""
+    if args.library is not None:
+        return _compose_letters(args, t0)
     try:
         layout = layout_text(args.text, char_size=args.char_size)   # checks the text
         # a character without data fails before any learning
@@ -557,11 +611,35 @@ def _compose(args: argparse.Namespace, t0: float):
     _check_work(args, layout, medians)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LibraryCacheWarning)
-        library = cached_library(args.cache_dir, use_cache=not args.no_cache, teach=args.teach)
+        library = cached_library(args.cache_dir, use_cache=not args.no_cache,
+                                 teach=args.teach or "poem")
     for w in caught:   # a rebuilt cache is news for the user, not a traceback
         print(f"lfdtext write: {w.message}", file=sys.stderr)
     print(f"stroke library ready in {time.perf_counter() - t0:.1f} s")
     return layout, [compose_character(c, library) for c in layout.chars]
+
+
+def _check_library_options(args: argparse.Namespace) -> None:
+    """UsageError naming an option of the Chinese stroke library given with ``--library``."""
+    if args.library is None:
+        return
+    given = {"--teach": args.teach is not None, "--cache-dir": args.cache_dir is not None,
+             "--no-cache": args.no_cache}
+    for flag, on in given.items():
+        if on:
+            raise UsageError(f"{flag} chooses the Chinese stroke library and has no use with "
+                             f"--library (the letters come from {args.library!r})")
+
+
+def _report_characters(gen: list) -> None:
+    """One line per written character: its strokes and, for a Chinese one, its distance."""
+    for g in gen:
+        if not g.reference:   # a taught letter has no reference medians
+            print(f"{g.char}: {len(g.strokes)} strokes, a taught letter")
+            continue
+        m, M = character_distance(g)
+        print(f"{g.char}: {len(g.strokes)} strokes, distance to the medians mean {m:.2f} %, "
+              f"max {M:.2f} % of the box")
 
 
 def _cmd_write(args: argparse.Namespace) -> int:
@@ -569,6 +647,7 @@ def _cmd_write(args: argparse.Namespace) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     t0 = time.perf_counter()
     _check_write_options(args)
+    _check_library_options(args)
     _check_write_outputs(args)
     if args.cache_dir is not None and os.path.exists(args.cache_dir) \
             and not os.path.isdir(args.cache_dir):
@@ -589,12 +668,33 @@ def _cmd_write(args: argparse.Namespace) -> int:
     print(f"planned {run['samples'] * run['dt'] - run['dt']:.1f} s of writing on "
           f"{run['pages']} page(s) ({run['samples']} joint samples)")
     _report_timing(args, run)
-    for g in gen:
-        m, M = character_distance(g)
-        print(f"{g.char}: {len(g.strokes)} strokes, distance to the medians mean {m:.2f} %, "
-              f"max {M:.2f} % of the box")
+    _report_characters(gen)
     where = "".join(f", {s}" for s in saved)
     print(f"wrote {len(gen)} character(s) in {time.perf_counter() - t0:.1f} s{where}")
+    return 0
+
+
+def _cmd_teach(args: argparse.Namespace) -> int:
+    """``lfdtext teach``: read the ink, learn one primitive per letter, save the library."""
+    t0 = time.perf_counter()
+    _check_file_output("--out", args.out)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            samples = read_ink(args.file)   # its errors name the file
+        except ValueError as exc:
+            raise UsageError(f"FILE: {exc}") from None
+        try:
+            library = LetterLibrary().fit(samples)
+        except ValueError as exc:   # names the letter with too few samples
+            raise UsageError(f"FILE {args.file!r}: {exc}") from None
+    for w in caught:   # samples left out, channels dropped: news for the user
+        print(f"lfdtext teach: {w.message}", file=sys.stderr)
+    for label, prim in library.letters_.items():
+        print(f"{label}: learned from {prim.n_samples} samples, {len(prim.paths)} strokes")
+    written = library.save(args.out)
+    print(f"wrote {len(library.letters_)} letters to {written} in "
+          f"{time.perf_counter() - t0:.1f} s")
     return 0
 
 
@@ -624,7 +724,20 @@ def build_parser() -> argparse.ArgumentParser:
                          "(e.g. tcp://host:8786)")
     sp.set_defaults(func=_cmd_reproduce)
     _add_write_parser(sub)
+    _add_teach_parser(sub)
     return p
+
+
+def _add_teach_parser(sub) -> None:
+    sp = sub.add_parser("teach", help="learn a hand's letters from recorded ink, for "
+                                      "'lfdtext write --library'")
+    sp.add_argument("file", metavar="FILE",
+                    help="the recorded samples: InkML (.inkml, .xml, as the book's recorder "
+                         "page writes them) or the package's JSON form (.json); at least 2 "
+                         "samples of each letter")
+    sp.add_argument("--out", required=True, metavar="LIB.npz",
+                    help="the letter library to write (.npz), replaced only by a complete file")
+    sp.set_defaults(func=_cmd_teach)
 
 
 def _add_write_parser(sub) -> None:
@@ -642,10 +755,17 @@ def _add_write_parser(sub) -> None:
                          "or ~/.cache/lfdtext)")
     sp.add_argument("--no-cache", action="store_true",
                     help="learn the stroke library afresh; read and write no cache file")
-    sp.add_argument("--teach", choices=TEACHING_SETS, default="poem",
+    sp.add_argument("--teach", choices=TEACHING_SETS, default=None,
                     help="teaching set the stroke library is learned from: the poem's first half "
-                         "(default) or the extended set that covers the stroke contexts of common "
-                         "characters (its first run takes a few minutes; then it is cached)")
+                         "(default poem) or the extended set that covers the stroke contexts of "
+                         "common characters (its first run takes a few minutes; then it is cached)")
+    sp.add_argument("--library", default=None, metavar="LIB.npz",
+                    help="write TEXT with the letters of this hand, taught by 'lfdtext teach', "
+                         "instead of the Chinese strokes: each letter fills its box as a "
+                         "character does and follows the same pen path, timing and outputs "
+                         "(--png shows no reference row, the report no distance); a letter the "
+                         "library lacks is refused, and so are --teach, --cache-dir and "
+                         "--no-cache, which choose the Chinese library")
     sp.add_argument("--char-size", type=float, default=0.045, metavar="M",
                     help="side of a character box on the pad in m " + _range_help("char_size", 0.045)
                          + "; sets how many characters fit on a line and lines on a page")

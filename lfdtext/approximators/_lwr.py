@@ -51,8 +51,8 @@ class LWR(MixtureOfLinearModels):
         Basis functions per input dimension (their grid has
         ``prod(n_basis)`` points). ``"auto"`` is 10 per dimension for up to
         3 inputs and fewer beyond, so that the grid stays within 1024
-        functions (:func:`lfdtext.approximators._base.auto_n_basis`; 2 per
-        dimension from 7 inputs on): 10 per dimension is the count the book's
+        functions (5 per dimension for 4 inputs, 4 for 5, 3 for 6, 2 from 7
+        inputs on): 10 per dimension is the count the book's
         one-dimensional forcing terms use, and a grid of ``10**d`` functions
         cannot be fitted for more than a few inputs (10 inputs would need
         1e10; beyond 4 inputs it was refused). Measured with ``"auto"``:

@@ -1,11 +1,12 @@
 """The book's ink recorder, driven in Chromium by a pen that replays human letters.
 
-Two letters of ``data/letters2d`` (real tablet recordings) are written into the
+Two letters of ``data/letters2d``, twice each, (real tablet recordings) are written into the
 page's writing box through W3C pointer actions, the samples are downloaded as
 InkML through the page's own button, and the file is read back with
 :func:`lfdtext.writing.ink.read_ink`: the same labels, one stroke per letter, and
 the same points within the page's sampling (the actions move by whole CSS pixels,
-and a browser may merge moves that fall in one frame).
+and a browser may merge moves that fall in one frame); ``lfdtext teach`` learns a
+letter library from the downloaded file.
 """
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from lfdtext.datasets import load_letters2d
+from lfdtext.cli import main
+from lfdtext.writing.hands import LetterLibrary
 from lfdtext.writing.ink import read_ink
 
 LETTERS = "cs"
@@ -41,6 +44,7 @@ def _write(browser, box, path: np.ndarray) -> None:
     from selenium.webdriver.common.actions.action_builder import ActionBuilder
     from selenium.webdriver.common.actions.pointer_input import PointerInput
 
+    browser.execute_script("arguments[0].scrollIntoView({block: 'center'});", box)
     rect = browser.execute_script("const r = arguments[0].getBoundingClientRect();"
                                   "return [r.width, r.height];", box)
     cx, cy = int(rect[0] // 2), int(rect[1] // 2)
@@ -78,23 +82,27 @@ def test_recorder_round_trip(browser, html_dir):
     field("letters").clear()
     field("letters").send_keys(LETTERS)
     field("repeats").clear()
-    field("repeats").send_keys("1")
+    field("repeats").send_keys("2")
     field("name").clear()
     field("name").send_keys("replayed")
     field("restart").click()
     box = root.find_element(By.CSS_SELECTOR, "canvas.ink-box")
     size = browser.execute_script("return arguments[0].getBoundingClientRect().height;", box)
     paths = {}
-    for letter in LETTERS:
+    for letter in LETTERS + LETTERS:
         assert f"\u201c{letter}\u201d" in field("prompt").text
         paths[letter] = _pen_path(letter, size)
         _write(browser, box, paths[letter])
         field("accept").click()
-    assert "All 2 samples written" in field("prompt").text
+    assert "All 4 samples written" in field("prompt").text
     field("download").click()
-    samples = read_ink(_wait_for(downloads, "replayed.inkml"))
+    ink_file = _wait_for(downloads, "replayed.inkml")
+    samples = read_ink(ink_file)
 
-    assert [s.label for s in samples] == list(LETTERS)
+    assert [s.label for s in samples] == list(LETTERS + LETTERS)
+    # the command line learns a hand from the downloaded file
+    assert main(["teach", str(ink_file), "--out", str(downloads / "hand.npz")]) == 0
+    assert sorted(LetterLibrary.load(downloads / "hand.npz").letters_) == sorted(LETTERS)
     for s in samples:
         assert s.channels == ("X", "Y", "T", "F") and len(s.traces) == 1
         got = s.traces[0]
