@@ -96,7 +96,8 @@ from scipy.linalg import expm, toeplitz
 from lfdtext.approximators._base import split_parameter_vectors
 from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.persistence import json_safe_params
-from lfdtext.validation import check_array, check_float, check_int, check_random_state
+from lfdtext.validation import (check_array, check_float, check_int, check_magnitude,
+                                check_random_state)
 
 __all__ = ["DMP", "similarity_matrix"]
 
@@ -601,6 +602,7 @@ class DMP(SaveLoadMixin, BaseEstimator):
         """
         self._check_params()
         t = check_array(t, "t", ndim=1, min_rows=3)
+        check_magnitude(t, "t", remedy="give the times in seconds from the movement's start")
         if np.any(np.diff(t) <= 0):
             raise ValueError("t must be strictly increasing")
         Y = check_array(Y, "Y", ndim=(1, 2, 3), min_rows=1)

@@ -241,8 +241,8 @@ CASES = [(name, stage, kind)
          if not (stage.startswith("fit") and kind == "columns")]
 
 
-#: Cases whose fix belongs to code outside these checks (DMP's integration).
-KNOWN = {("DMP", "fit:t", "huge300"): "DMP.fit raises OverflowError on times of 1e300"}
+#: Cases known to fail, each with its reason (none at present).
+KNOWN: dict[tuple[str, str, str], str] = {}
 
 
 @pytest.mark.parametrize("name,stage,kind", [
