@@ -364,8 +364,9 @@ class BaseMixture(SaveLoadMixin, DensityMixin, BaseEstimator):
         Notes
         -----
         For :class:`lfdtext.mixture.GMM`: implements Eq. (1) of Chatzis et al. (2012),
-        evaluated by log-sum-exp; book: chapter *Gaussian mixture models*, eqs. (eq-gmm-density) and
-        (eq-logsumexp). :class:`lfdtext.quantum.QGMM` overrides it.
+        evaluated by log-sum-exp; book: chapter
+        :doc:`Gaussian mixture models </notebooks/gmm>`, eqs. :math:numref:`eq-gmm-density` and
+        :math:numref:`eq-logsumexp`. :class:`lfdtext.quantum.QGMM` overrides it.
         """
         return self._score_samples(self._check_X(X))
 
@@ -375,7 +376,8 @@ class BaseMixture(SaveLoadMixin, DensityMixin, BaseEstimator):
         Notes
         -----
         For :class:`lfdtext.mixture.GMM`: implements Eq. (16) of Li et al. (2019)
-        divided by ``N``; book: chapter *Gaussian mixture models*, eq. (eq-loglik).
+        divided by ``N``; book: chapter :doc:`Gaussian mixture models </notebooks/gmm>`, eq.
+        :math:numref:`eq-loglik`.
         """
         return float(np.mean(self.score_samples(X)))
 
@@ -385,7 +387,8 @@ class BaseMixture(SaveLoadMixin, DensityMixin, BaseEstimator):
         Notes
         -----
         For :class:`lfdtext.mixture.GMM`: implements Eq. (9.23) of Bishop (2006), the
-        E-step; book: chapter *Gaussian mixture models*, eq. (eq-estep). :class:`lfdtext.quantum.QGMM`
+        E-step; book: chapter :doc:`Gaussian mixture models </notebooks/gmm>`, eq.
+        :math:numref:`eq-estep`. :class:`lfdtext.quantum.QGMM`
         overrides it.
         """
         return self._responsibilities(self._check_X(X))

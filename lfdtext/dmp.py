@@ -144,8 +144,9 @@ def similarity_matrix(d_from: np.ndarray, d_to: np.ndarray, tol: float = 1e-12) 
     Notes
     -----
     Implements the similarity scaling that replaces the diagonal one implied by
-    Eqs. (10)-(11) of Li, Yang & Giannetti (2019); book: chapter *Writing new
-    characters*, eq. (eq-write-similarity).
+    Eqs. (10)-(11) of Li, Yang & Giannetti (2019); book: chapter
+    :doc:`Writing new characters </notebooks/writing_new_characters>`, eq.
+    :math:numref:`eq-write-similarity`.
     """
     a = check_array(d_from, "d_from", ndim=1)
     b = check_array(d_to, "d_to", ndim=1)
@@ -483,8 +484,9 @@ class DMP(SaveLoadMixin, BaseEstimator):
         Notes
         -----
         Implements Eq. (9) of Li, Yang & Giannetti (2019) (``variant="ijspeert"``,
-        solved in closed form); book: chapter *DMPs learned from repeated
-        strokes*, eq. (eq-dmp-canonical).
+        solved in closed form); book: chapter
+        :doc:`DMPs learned from repeated strokes </notebooks/dmp_strokes>`, eq.
+        :math:numref:`eq-dmp-canonical`.
         """
         t, tau = self._times(t, tau)
         if self.variant == "ijspeert":
@@ -498,8 +500,9 @@ class DMP(SaveLoadMixin, BaseEstimator):
 
         Notes
         -----
-        The factor ``h`` of the transformation system; book: chapter *DMPs
-        learned from repeated strokes*, eq. (eq-dmp-transform). The sigmoid is
+        The factor ``h`` of the transformation system; book: chapter
+        :doc:`DMPs learned from repeated strokes </notebooks/dmp_strokes>`, eq.
+        :math:numref:`eq-dmp-transform`. The sigmoid is
         among Eqs. (1)-(4) of Munzer, Stulp & Sigaud (2014).
         """
         t, tau = self._times(t, tau)
@@ -518,8 +521,9 @@ class DMP(SaveLoadMixin, BaseEstimator):
         Notes
         -----
         Implements the normalised basis of Eq. (13) of Li, Yang & Giannetti
-        (2019); book: chapter *DMPs learned from repeated strokes*, eq.
-        (eq-dmp-forcing).
+        (2019); book: chapter
+        :doc:`DMPs learned from repeated strokes </notebooks/dmp_strokes>`, eq.
+        :math:numref:`eq-dmp-forcing`.
         """
         check_is_fitted(self, "centers_")
         x = check_array(x, "x", ndim=(0, 1, 2), min_rows=0).reshape(-1)
@@ -597,8 +601,8 @@ class DMP(SaveLoadMixin, BaseEstimator):
         -----
         Solves Eqs. (10)-(11) of Li, Yang & Giannetti (2019) for the forcing
         term along the demonstrations and fits the weights of Eq. (12) to it;
-        book: chapter *DMPs learned from repeated strokes*, eqs.
-        (eq-dmp-transform) and (eq-dmp-forcing).
+        book: chapter :doc:`DMPs learned from repeated strokes </notebooks/dmp_strokes>`, eqs.
+        :math:numref:`eq-dmp-transform` and :math:numref:`eq-dmp-forcing`.
         """
         self._check_params()
         t = check_array(t, "t", ndim=1, min_rows=3)
@@ -708,10 +712,12 @@ class DMP(SaveLoadMixin, BaseEstimator):
         -----
         Time and memory are O(B n D) (see :func:`integrate_states`).
         Integrates Eqs. (10)-(11) of Li, Yang & Giannetti (2019) with the
-        phase of Eq. (9); book: chapter *DMPs learned from repeated strokes*,
-        eqs. (eq-dmp-transform) and (eq-dmp-canonical); with
+        phase of Eq. (9); book: chapter
+        :doc:`DMPs learned from repeated strokes </notebooks/dmp_strokes>`,
+        eqs. :math:numref:`eq-dmp-transform` and :math:numref:`eq-dmp-canonical`; with
         ``scaling="similarity"`` the forcing term is mapped by eq.
-        (eq-write-similarity) of chapter *Writing new characters*.
+        :math:numref:`eq-write-similarity` of chapter
+        :doc:`Writing new characters </notebooks/writing_new_characters>`.
         """
         check_is_fitted(self, "tau_")
         starts, goals, batched = self._check_ends(start, goal)

@@ -41,8 +41,9 @@ Calinon, S., Li, Z., Alizadeh, T., Tsagarakis, N. G. and Caldwell, D. G.
 *IEEE-RAS International Conference on Humanoid Robots* (poster).
 
 The equation numbers (1)-(4) are this module's own; the poster numbers none.
-Book: chapter *Dynamical systems from GMR: DS-GMR*, eqs. (eq-ds-spring),
-(eq-ds-attractor), (eq-ds-stiffness) and (eq-ds-lqr).
+Book: chapter :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eqs.
+:math:numref:`eq-ds-spring`,
+:math:numref:`eq-ds-attractor`, :math:numref:`eq-ds-stiffness` and :math:numref:`eq-ds-lqr`.
 """
 from __future__ import annotations
 
@@ -86,8 +87,9 @@ def virtual_attractor(x: Any, dt: float, k_p: Any, k_v: Any, mass: float = 1.0
 
     Notes
     -----
-    Implements Eq. (2) of :mod:`lfdtext.dsgmr`; book: chapter *Dynamical
-    systems from GMR: DS-GMR*, eq. (eq-ds-attractor).
+    Implements Eq. (2) of :mod:`lfdtext.dsgmr`; book: chapter
+    :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq.
+    :math:numref:`eq-ds-attractor`.
     """
     x = check_array(x, "x", ndim=2, min_rows=3)
     dt = check_float(dt, "dt", minimum=0.0, strict_minimum=True)
@@ -145,8 +147,8 @@ def attractor_path(model: Any, t: Any, A: Any = None, b: Any = None
     Notes
     -----
     The GMR moments of the attractor (Eqs. (4)-(8) of Chatzis et al. (2012)
-    through :class:`lfdtext.gmr.GMR`); book: chapter *Dynamical systems from GMR:
-    DS-GMR*, eq. (eq-ds-path).
+    through :class:`lfdtext.gmr.GMR`); book: chapter
+    :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq. :math:numref:`eq-ds-path`.
     """
     tv = check_array(t, "t", ndim=1)[:, None]
     framed = _takes_frames(model)
@@ -204,8 +206,9 @@ def stiffness_profile(cov: Any, k_min: float, k_max: float, scaling: str = "line
 
     Notes
     -----
-    Implements Eq. (3) of :mod:`lfdtext.dsgmr`; book: chapter *Dynamical
-    systems from GMR: DS-GMR*, eq. (eq-ds-stiffness).
+    Implements Eq. (3) of :mod:`lfdtext.dsgmr`; book: chapter
+    :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq.
+    :math:numref:`eq-ds-stiffness`.
     """
     S = check_array(cov, "cov", ndim=3)
     if S.shape[1] != S.shape[2]:
@@ -259,8 +262,8 @@ def simulate(target: Any, K_P: Any, K_V: Any, dt: float, x0: Any = None, v0: Any
 
     Notes
     -----
-    Implements Eq. (1) of :mod:`lfdtext.dsgmr`; book: chapter *Dynamical
-    systems from GMR: DS-GMR*, eq. (eq-ds-spring).
+    Implements Eq. (1) of :mod:`lfdtext.dsgmr`; book: chapter
+    :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq. :math:numref:`eq-ds-spring`.
     """
     mu = check_array(target, "target", ndim=2)
     n, d = mu.shape
@@ -359,8 +362,8 @@ def lqr_gains(target: Any, cov: Any, dt: float, control_cost: float = 1e-2,
 
     Notes
     -----
-    Implements Eq. (4) of :mod:`lfdtext.dsgmr`; book: chapter *Dynamical
-    systems from GMR: DS-GMR*, eq. (eq-ds-lqr).
+    Implements Eq. (4) of :mod:`lfdtext.dsgmr`; book: chapter
+    :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq. :math:numref:`eq-ds-lqr`.
     """
     mu = check_array(target, "target", ndim=2, min_rows=2)
     n, d = mu.shape
@@ -407,7 +410,7 @@ def lqr_track(target: Any, cov: Any, dt: float, control_cost: float = 1e-2, x0: 
     Notes
     -----
     The controller of Eq. (4) of :mod:`lfdtext.dsgmr`; book: chapter
-    *Dynamical systems from GMR: DS-GMR*, eq. (eq-ds-lqr).
+    :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq. :math:numref:`eq-ds-lqr`.
     """
     K, k = lqr_gains(target, cov, dt, control_cost, mass)
     mu = np.asarray(target, dtype=np.float64)

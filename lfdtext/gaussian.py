@@ -71,7 +71,8 @@ def cholesky_factors(covariances: np.ndarray, name: str = "covariances") -> np.n
     Notes
     -----
     The factors ``L_k`` of the log-density, Eq. (2.43) of Bishop (2006) in
-    Cholesky form; book: chapter *Gaussian mixture models*, eq. (eq-chol-logpdf).
+    Cholesky form; book: chapter :doc:`Gaussian mixture models </notebooks/gmm>`, eq.
+    :math:numref:`eq-chol-logpdf`.
     """
     try:
         chol = np.linalg.cholesky(covariances)
@@ -251,7 +252,7 @@ def log_gaussian_densities(X: np.ndarray, means: np.ndarray, chols: np.ndarray) 
     Notes
     -----
     Implements Eq. (2.43) of Bishop (2006) in Cholesky form; book: chapter
-    *Gaussian mixture models*, eq. (eq-chol-logpdf).
+    :doc:`Gaussian mixture models </notebooks/gmm>`, eq. :math:numref:`eq-chol-logpdf`.
     """
     X = np.asarray(X, dtype=np.float64)
     means = np.asarray(means, dtype=np.float64)
@@ -419,7 +420,7 @@ class Gaussian:
 
         Implements Eqs. (2.81)-(2.82) of Bishop (2006) (see the module docstring); the
         remaining dimensions keep their increasing order. Book: chapter
-        *Gaussian mixture regression*, eq. (eq-cond-gauss).
+        :doc:`Gaussian mixture regression </notebooks/gmr>`, eq. :math:numref:`eq-cond-gauss`.
 
         Parameters
         ----------
@@ -461,7 +462,8 @@ class Gaussian:
 
         Implements the change of frame of Calinon et al. (2012) (panel
         "projection of a Gaussian in a new frame"); book: chapter
-        *Task-parameterised Gaussian mixtures*, eq. (eq-tp-transform).
+        :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`, eq.
+        :math:numref:`eq-tp-transform`.
 
         Parameters
         ----------
@@ -506,8 +508,9 @@ def product(*gaussians: Gaussian) -> Gaussian:
     """The normalised product of Gaussians ``prod_p N(mu_p, Sigma_p)``.
 
     Implements the product of Calinon et al. (2012) (panel "reproduction
-    through products of Gaussians"; book: chapter *Task-parameterised Gaussian
-    mixtures*, eq. (eq-tp-product)) in precision form: ``Lambda = sum_p Sigma_p^{-1}``,
+    through products of Gaussians"; book: chapter
+    :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`, eq.
+    :math:numref:`eq-tp-product`) in precision form: ``Lambda = sum_p Sigma_p^{-1}``,
     ``eta = sum_p Sigma_p^{-1} mu_p``, ``mu = Lambda^{-1} eta``,
     ``Sigma = Lambda^{-1}``. Every inverse is applied through Cholesky
     factors (``Sigma_p^{-1} mu_p`` by two triangular solves, ``Lambda^{-1}``

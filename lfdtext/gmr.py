@@ -324,8 +324,9 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
     def responsibilities(self, X: Any) -> np.ndarray:
         """Input-space responsibilities ``h_k(x_n)``; shape (N, K), rows sum to one.
 
-        Implements Eq. (7) of Chatzis et al. (2012); book: chapter *Gaussian mixture regression*,
-        the gates ``h_k`` of eq. (eq-gmr-density).
+        Implements Eq. (7) of Chatzis et al. (2012); book: chapter
+        :doc:`Gaussian mixture regression </notebooks/gmr>`,
+        the gates ``h_k`` of eq. :math:numref:`eq-gmr-density`.
         """
         return np.exp(self._log_h(self._check_X(X)))
 
@@ -346,9 +347,10 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         Implements Eqs. (5), (7) and (8) of Chatzis et al. (2012) (the mean),
         and their Eq. (6) for ``cov_type="phi2"``; each component's local
         model is the conditioning of :meth:`lfdtext.gaussian.Gaussian.condition`.
-        Book: chapter *Gaussian mixture regression*, eqs. (eq-gmr-mean), (eq-cov-exact)
-        (``cov_type="exact"``) and (eq-cov-phi2) (``cov_type="phi2"``);
-        chapter *From GMR to QGMR*, eq. (eq-q-gmr-mean).
+        Book: chapter :doc:`Gaussian mixture regression </notebooks/gmr>`, eqs.
+        :math:numref:`eq-gmr-mean`, :math:numref:`eq-cov-exact`
+        (``cov_type="exact"``) and :math:numref:`eq-cov-phi2` (``cov_type="phi2"``);
+        chapter :doc:`From GMR to QGMR </notebooks/qgmr>`, eq. :math:numref:`eq-q-gmr-mean`.
 
         Parameters
         ----------

@@ -94,8 +94,8 @@ def se_ard(X1: np.ndarray, X2: np.ndarray, length_scale: np.ndarray,
     -----
     Implements Eq. (5.1) of Rasmussen & Williams (2006) with a diagonal
     metric, the squared-exponential covariance of Yeung & Zhang (2009,
-    footnote 2); book: chapter *Gaussian process regression*,
-    eq. (eq-gp-se-ard), and the Gram matrix ``K`` of eq. (eq-gp-f-prior).
+    footnote 2); book: chapter :doc:`Gaussian process regression </notebooks/gaussian_processes>`,
+    eq. :math:numref:`eq-gp-se-ard`, and the Gram matrix ``K`` of eq. :math:numref:`eq-gp-f-prior`.
     """
     X1 = np.asarray(X1, dtype=float)
     X2 = np.asarray(X2, dtype=float)
@@ -135,7 +135,8 @@ def se_ard_log_length_scale_grad(X: np.ndarray, KW: np.ndarray,
     Notes
     -----
     The length-scale part of Eq. (5.9) of Rasmussen & Williams (2006); book:
-    chapter *Gaussian process regression*, eq. (eq-gp-lml-grad).
+    chapter :doc:`Gaussian process regression </notebooks/gaussian_processes>`, eq.
+    :math:numref:`eq-gp-lml-grad`.
     """
     rows = KW.sum(axis=1)
     quad = np.einsum("ij,ij->j", X, KW @ X)

@@ -107,8 +107,10 @@ class GMM(BaseMixture):
     E-step (the posterior of Bishop, 2006, Eq. (9.23)) and score.
 
     Implements Eq. (1) of Chatzis et al. (2012) and Eqs. (9.23)-(9.26) of
-    Bishop (2006); book: chapter *Gaussian mixture models*, eqs. (eq-gmm-density) (the model),
-    (eq-estep) and (eq-mstep) (EM in :meth:`fit`) and (eq-kmeanspp) (the
+    Bishop (2006); book: chapter :doc:`Gaussian mixture models </notebooks/gmm>`, eqs.
+    :math:numref:`eq-gmm-density` (the model),
+    :math:numref:`eq-estep` and :math:numref:`eq-mstep` (EM in :meth:`fit`) and
+    :math:numref:`eq-kmeanspp` (the
     default ``init="kmeans++"``).
 
     Examples
@@ -153,9 +155,10 @@ class GMM(BaseMixture):
     def fit(self, X: Any, y: Any = None) -> "GMM":
         """Estimate the mixture's parameters from the rows of ``X`` by EM.
 
-        Implements Eqs. (9.23)-(9.26) of Bishop (2006); book: chapter *Gaussian mixture models*,
-        eqs. (eq-estep) and (eq-mstep), whose alternation never decreases
-        eq. (eq-loglik) (eq. (eq-monotone)).
+        Implements Eqs. (9.23)-(9.26) of Bishop (2006); book: chapter
+        :doc:`Gaussian mixture models </notebooks/gmm>`,
+        eqs. :math:numref:`eq-estep` and :math:numref:`eq-mstep`, whose alternation never decreases
+        eq. :math:numref:`eq-loglik` (eq. :math:numref:`eq-monotone`).
 
         Parameters
         ----------
@@ -181,8 +184,9 @@ class GMM(BaseMixture):
 
         Notes
         -----
-        Implements Eq. (9) of Chatzis et al. (2012); book: chapter *Gaussian mixture models*,
-        eq. (eq-bic).
+        Implements Eq. (9) of Chatzis et al. (2012); book: chapter
+        :doc:`Gaussian mixture models </notebooks/gmm>`,
+        eq. :math:numref:`eq-bic`.
         """
         X = self._check_X(X)
         n = X.shape[0]
@@ -194,7 +198,8 @@ class GMM(BaseMixture):
         Notes
         -----
         Eq. (9) of Chatzis et al. (2012) with the penalty ``2 p`` in place of
-        ``p log N``; book: chapter *Gaussian mixture models*, the text after eq. (eq-bic).
+        ``p log N``; book: chapter :doc:`Gaussian mixture models </notebooks/gmm>`, the text
+        after eq. :math:numref:`eq-bic`.
         """
         X = self._check_X(X)
         return float(-2.0 * self.score(X) * X.shape[0] + 2.0 * self.n_parameters())
@@ -240,7 +245,7 @@ class GMM(BaseMixture):
 
         and the weights become ``pi_k N(x | mu_i, Sigma_ii) / sum_j (...)``.
         Implements Eqs. (4) and (7) of Chatzis et al. (2012); book: chapter
-        *Gaussian mixture regression*, eq. (eq-gmr-density).
+        :doc:`Gaussian mixture regression </notebooks/gmr>`, eq. :math:numref:`eq-gmr-density`.
 
         Parameters
         ----------

@@ -105,7 +105,8 @@ def cost_to_weights(costs: Any, eliteness: float = 10.0) -> np.ndarray:
     Notes
     -----
     Implements Eq. (22) of Munzer, Stulp & Sigaud (2014), normalised; book:
-    chapter *Policy improvement with PI^BB*, eq. (eq-pibb-weights).
+    chapter :doc:`Policy improvement with PI^BB </notebooks/pibb>`, eq.
+    :math:numref:`eq-pibb-weights`.
 
     References
     ----------
@@ -251,8 +252,9 @@ class PIBB(BaseEstimator):
     -----
     Implements Eqs. (20)-(24) of Munzer, Stulp & Sigaud (2014) [2]_, the
     PI^BB of Stulp & Sigaud (2013) [1]_; book: chapter
-    *Policy improvement with PI^BB*, eqs. (eq-pibb-sample), (eq-pibb-weights),
-    (eq-pibb-mean) and (eq-pibb-covariance).
+    :doc:`Policy improvement with PI^BB </notebooks/pibb>`, eqs. :math:numref:`eq-pibb-sample`,
+    :math:numref:`eq-pibb-weights`,
+    :math:numref:`eq-pibb-mean` and :math:numref:`eq-pibb-covariance`.
 
     References
     ----------

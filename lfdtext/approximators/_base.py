@@ -238,7 +238,8 @@ class MixtureOfLinearModels(SaveLoadMixin, RegressorMixin, BaseEstimator):
     Notes
     -----
     Implements Eqs. (14) and (19) and Table 1 of Munzer, Stulp & Sigaud (2014); book:
-    chapter *One family of function approximators*, eq. (eq-fa-unified).
+    chapter :doc:`One family of function approximators </notebooks/approximators>`, eq.
+    :math:numref:`eq-fa-unified`.
 
     References
     ----------

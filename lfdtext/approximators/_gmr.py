@@ -43,8 +43,9 @@ class GMRApproximator(MixtureOfLinearModels):
 
     Notes
     -----
-    Implements Eqs. (15)-(19) of Munzer, Stulp & Sigaud (2014); book: chapter *One family of
-    function approximators*, eq. (eq-fa-gmr).
+    Implements Eqs. (15)-(19) of Munzer, Stulp & Sigaud (2014); book: chapter
+    :doc:`One family of function approximators </notebooks/approximators>`, eq.
+    :math:numref:`eq-fa-gmr`.
 
     References
     ----------

@@ -134,8 +134,9 @@ class LWPR(MixtureOfLinearModels):
 
     Notes
     -----
-    Implements Eq. (14) and Sec. 3.2.2 of Munzer, Stulp & Sigaud (2014); book: chapter *One
-    family of function approximators*, eq. (eq-fa-lwpr).
+    Implements Eq. (14) and Sec. 3.2.2 of Munzer, Stulp & Sigaud (2014); book: chapter
+    :doc:`One family of function approximators </notebooks/approximators>`, eq.
+    :math:numref:`eq-fa-lwpr`.
 
     References
     ----------

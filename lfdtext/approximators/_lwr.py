@@ -83,8 +83,9 @@ class LWR(MixtureOfLinearModels):
 
     Notes
     -----
-    Implements Eqs. (11), (14) and (6) of Munzer, Stulp & Sigaud (2014); book: chapter *One
-    family of function approximators*, eqs. (eq-fa-lwr-activation) and (eq-fa-lwr-fit).
+    Implements Eqs. (11), (14) and (6) of Munzer, Stulp & Sigaud (2014); book: chapter
+    :doc:`One family of function approximators </notebooks/approximators>`, eqs.
+    :math:numref:`eq-fa-lwr-activation` and :math:numref:`eq-fa-lwr-fit`.
 
     References
     ----------

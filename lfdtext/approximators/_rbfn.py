@@ -39,8 +39,9 @@ class RBFN(MixtureOfLinearModels):
 
     Notes
     -----
-    Implements Eqs. (11), (12) and (8) of Munzer, Stulp & Sigaud (2014); book: chapter *One
-    family of function approximators*, eq. (eq-fa-rbfn).
+    Implements Eqs. (11), (12) and (8) of Munzer, Stulp & Sigaud (2014); book: chapter
+    :doc:`One family of function approximators </notebooks/approximators>`, eq.
+    :math:numref:`eq-fa-rbfn`.
 
     References
     ----------

@@ -81,8 +81,9 @@ class IRFRLS(MixtureOfLinearModels):
 
     Notes
     -----
-    Implements Eqs. (13) and (8) of Munzer, Stulp & Sigaud (2014); book: chapter *One family
-    of function approximators*, eq. (eq-fa-irfrls).
+    Implements Eqs. (13) and (8) of Munzer, Stulp & Sigaud (2014); book: chapter
+    :doc:`One family of function approximators </notebooks/approximators>`, eq.
+    :math:numref:`eq-fa-irfrls`.
 
     References
     ----------

@@ -1,4 +1,5 @@
-"""The chapter *Dynamical systems from GMR: DS-GMR*: a push test on a 2-D point mass and on the iiwa.
+"""The chapter :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`: a push test on a
+2-D point mass and on the iiwa.
 
 Demonstrations reach one fixed target pose from starts that are scattered
 around a nominal start (position and heading), so that they vary much at

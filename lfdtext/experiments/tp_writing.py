@@ -1,4 +1,5 @@
-"""The chapter *Strokes and pads as frames*: task-parameterised writing (experiments 3b, 3c).
+"""The chapter :doc:`Strokes and pads as frames </notebooks/tp_writing>`: task-parameterised
+writing (experiments 3b, 3c).
 
 3b. Strokes with two frames. The teaching session of the poem's first half
 is segmented as in Part IV; the repeats of each stroke type are learned as a

@@ -1,4 +1,5 @@
-"""The chapter *Task-parameterised Gaussian mixtures*: two-frame reaching in the
+"""The chapter :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`: two-frame
+reaching in the
 plane with TP-GMR, DS-GMR, GMR and a DMP (experiment 3a).
 
 Every demonstration goes from a *start frame* to a *target frame*, each a

@@ -52,8 +52,9 @@ def gpr_neg_log_marginal_likelihood(theta: np.ndarray, X: np.ndarray,
     -----
     Implements Eqs. (5.8)-(5.9) of Rasmussen & Williams (2006) for the
     marginal distribution of Eq. (10) of Yeung & Zhang (2009); book: chapter
-    *Gaussian process regression*, eqs. (eq-gp-marginal), (eq-gp-lml) and
-    (eq-gp-lml-grad).
+    :doc:`Gaussian process regression </notebooks/gaussian_processes>`, eqs.
+    :math:numref:`eq-gp-marginal`, :math:numref:`eq-gp-lml` and
+    :math:numref:`eq-gp-lml-grad`.
     """
     n, p = X.shape
     ls = np.exp(theta[:p])
@@ -129,9 +130,10 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
     a noisy observation.
 
     Implements Eqs. (9)-(11) of Yeung & Zhang (2009) with the kernel of
-    :func:`lfdtext.kernels.se_ard`; book: chapter *Gaussian process
-    regression*, eqs. (eq-gp-f-prior), (eq-gp-marginal) and (eq-gp-predict),
-    and the learner of eq. (eq-gp-regression).
+    :func:`lfdtext.kernels.se_ard`; book: chapter
+    :doc:`Gaussian process regression </notebooks/gaussian_processes>`, eqs.
+    :math:numref:`eq-gp-f-prior`, :math:numref:`eq-gp-marginal` and :math:numref:`eq-gp-predict`,
+    and the learner of eq. :math:numref:`eq-gp-regression`.
     """
 
     _tag_overrides = {"target_tags.multi_output": True}  # for scikit-learn's tooling
@@ -256,8 +258,9 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
 
         Notes
         -----
-        Implements Eq. (11) of Yeung & Zhang (2009); book: chapter *Gaussian
-        process regression*, eq. (eq-gp-predict).
+        Implements Eq. (11) of Yeung & Zhang (2009); book: chapter
+        :doc:`Gaussian process regression </notebooks/gaussian_processes>`, eq.
+        :math:numref:`eq-gp-predict`.
         """
         check_is_fitted(self, "length_scale_")
         X = check_array(X, "X", ndim=2)

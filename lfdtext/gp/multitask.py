@@ -158,8 +158,8 @@ def _band_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, Y: np.ndarr
     matrix products. Measured on one thread (n = 300 to 1000, mean and mean
     + std for 200 test points), this route was as fast as the dense
     factorisations or faster from four tasks on, and slower with three.
-    Book: chapter *Multi-task GP regression for inverse dynamics*,
-    eq. (eq-mt-band).
+    Book: chapter :doc:`Multi-task GP regression for inverse dynamics </notebooks/multitask_gp>`,
+    eq. :math:numref:`eq-mt-band`.
 
     Returns ``lf, P, (A, tau, factors), beta, logdet``: ``A`` and ``tau``
     hold ``Q`` (``A`` is ``Kx`` itself when ``overwrite_kx``),
@@ -280,9 +280,10 @@ def multitask_neg_log_marginal_likelihood(theta: np.ndarray, X: np.ndarray,
     Notes
     -----
     The marginal likelihood of the covariance ``C`` of Eq. (15) of Yeung &
-    Zhang (2009); book: chapter *Multi-task GP regression for inverse
-    dynamics*, eqs. (eq-mt-eig) and (eq-mt-solve) for the value and
-    eq. (eq-mt-grad-kf) for the gradient.
+    Zhang (2009); book: chapter
+    :doc:`Multi-task GP regression for inverse dynamics </notebooks/multitask_gp>`, eqs.
+    :math:numref:`eq-mt-eig` and :math:numref:`eq-mt-solve` for the value and
+    eq. :math:numref:`eq-mt-grad-kf` for the gradient.
     """
     n, p = X.shape
     m = Y.shape[1]
@@ -356,9 +357,10 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
     Notes
     -----
     Implements Eqs. (12)-(15) of Yeung & Zhang (2009), who review Bonilla et
-    al. (2008); book: chapter *Multi-task GP regression for inverse
-    dynamics*, eqs. (eq-mt-icm) to (eq-mt-predict), computed by way of
-    eqs. (eq-mt-eig) and (eq-mt-solve).
+    al. (2008); book: chapter
+    :doc:`Multi-task GP regression for inverse dynamics </notebooks/multitask_gp>`, eqs.
+    :math:numref:`eq-mt-icm` to :math:numref:`eq-mt-predict`, computed by way of
+    eqs. :math:numref:`eq-mt-eig` and :math:numref:`eq-mt-solve`.
     """
 
     # for scikit-learn's tooling: Y must be 2-D, one column per task
@@ -397,16 +399,17 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
         Notes
         -----
         Maximises the marginal likelihood of Eqs. (12)-(14) of Yeung & Zhang
-        (2009); book: chapter *Multi-task GP regression for inverse
-        dynamics*, eqs. (eq-mt-eig) and (eq-mt-solve) (the eigen-factors and
-        the solve ``A``), with the gradient of eq. (eq-mt-grad-kf). The
+        (2009); book: chapter
+        :doc:`Multi-task GP regression for inverse dynamics </notebooks/multitask_gp>`, eqs.
+        :math:numref:`eq-mt-eig` and :math:numref:`eq-mt-solve` (the eigen-factors and
+        the solve ``A``), with the gradient of eq. :math:numref:`eq-mt-grad-kf`. The
         hyperparameter search runs numpy's and scipy's BLAS on one thread and
         restores the caller's thread setting afterwards (the gradient needs
         the eigendecomposition of ``K^x``). Conditioning on the data at the
-        final hyperparameters uses the rotated task basis of eq. (eq-mt-eig),
+        final hyperparameters uses the rotated task basis of eq. :math:numref:`eq-mt-eig`,
         in which ``C`` is block-diagonal with blocks ``lf_i K^x + I``. From
         four tasks on (and 256 rows), one orthogonal reduction of ``K^x`` to
-        a band matrix serves all the blocks, eq. (eq-mt-band): ``4/3 n^3``
+        a band matrix serves all the blocks, eq. :math:numref:`eq-mt-band`: ``4/3 n^3``
         flops in level-3 BLAS, then ``m`` banded Cholesky factorisations.
         With fewer tasks, the ``m`` blocks get dense Cholesky factorisations
         (``m n^3 / 3`` flops); where the loaded LAPACK lacks the band
@@ -533,8 +536,9 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
         Notes
         -----
         Implements Eq. (15) of Yeung & Zhang (2009); book: chapter
-        *Multi-task GP regression for inverse dynamics*, eq. (eq-mt-predict),
-        as the last formula of eq. (eq-mt-solve).
+        :doc:`Multi-task GP regression for inverse dynamics </notebooks/multitask_gp>`, eq.
+        :math:numref:`eq-mt-predict`,
+        as the last formula of eq. :math:numref:`eq-mt-solve`.
         """
         check_is_fitted(self, "task_covariance_")
         X = check_array(X, "X", ndim=2)

@@ -69,9 +69,12 @@ def responsibilities(log_weighted_densities: Any, gamma: float, *,
     ``d``).
 
     The returned values are the Born probabilities of the basis states (Eq.
-    (12) of Chatzis et al. (2012); book: chapter *Density matrices and the Born rule*, eq. (eq-born)); book:
-    chapter *From GMR to QGMR*, eqs. (eq-q-resp) and (eq-q-resp-eig), computed from the
-    roots of eq. (eq-q-secular) (``method="secular"``) or by ``eigh``.
+    (12) of Chatzis et al. (2012); book: chapter
+    :doc:`Density matrices and the Born rule </notebooks/density_matrices>`, eq.
+    :math:numref:`eq-born`); book:
+    chapter :doc:`From GMR to QGMR </notebooks/qgmr>`, eqs. :math:numref:`eq-q-resp` and
+    :math:numref:`eq-q-resp-eig`, computed from the
+    roots of eq. :math:numref:`eq-q-secular` (``method="secular"``) or by ``eigh``.
 
     Parameters
     ----------
@@ -106,8 +109,9 @@ def log_trace_exp(log_weighted_densities: Any, gamma: float, *,
     of Chatzis et al., 2012).
 
     At ``gamma = 0`` this is ``logsumexp(d)``, the GMM log-likelihood; book:
-    chapter *From GMR to QGMR*, the numerator of eqs. (eq-q-trace-likelihood) and
-    (eq-q-approx).
+    chapter :doc:`From GMR to QGMR </notebooks/qgmr>`, the numerator of eqs.
+    :math:numref:`eq-q-trace-likelihood` and
+    :math:numref:`eq-q-approx`.
     Parameters as in :func:`responsibilities`; returns shape (N,) (or a float
     array of shape () for 1-D input).
     """
@@ -124,7 +128,9 @@ def density_matrices(log_weighted_densities: Any, gamma: float) -> np.ndarray:
     symmetric positive semidefinite with trace one.
 
     Implements the normalised exponential of Eq. (18) of Chatzis et al.
-    (2012); book: chapter *Density matrices and the Born rule*, eq. (eq-dm-exp).
+    (2012); book: chapter
+    :doc:`Density matrices and the Born rule </notebooks/density_matrices>`, eq.
+    :math:numref:`eq-dm-exp`.
     """
     d, g, one_d = _check_inputs(log_weighted_densities, gamma)
     s = d - d.max(axis=1, keepdims=True)

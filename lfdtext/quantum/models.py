@@ -155,7 +155,8 @@ class QGMM(BaseMixture):
         GMM's initialisation.
 
         Implements Eqs. (24)-(27) of Chatzis et al. (2012); book: chapter
-        *From GMR to QGMR*, eqs. (eq-q-resp) and (eq-q-mstep).
+        :doc:`From GMR to QGMR </notebooks/qgmr>`, eqs. :math:numref:`eq-q-resp` and
+        :math:numref:`eq-q-mstep`.
 
         Parameters
         ----------
@@ -174,7 +175,8 @@ class QGMM(BaseMixture):
         """Log of the approximate likelihood (23) of every row; shape (N,).
 
         Not normalised: see the class docstring. Implements Eq. (23) of
-        Chatzis et al. (2012); book: chapter *From GMR to QGMR*, eq. (eq-q-approx).
+        Chatzis et al. (2012); book: chapter :doc:`From GMR to QGMR </notebooks/qgmr>`, eq.
+        :math:numref:`eq-q-approx`.
         """
         return super().score_samples(X)
 
@@ -262,7 +264,8 @@ class QGMR(GMR):
         \\hat\\Sigma(x) = \\sum_k \\phi_k(x)^2 S_k .
 
     Implements Eqs. (29), (30) and (33) of Chatzis et al. (2012); book:
-    chapter *From GMR to QGMR*, eqs. (eq-q-phi) and (eq-q-predict).
+    chapter :doc:`From GMR to QGMR </notebooks/qgmr>`, eqs. :math:numref:`eq-q-phi` and
+    :math:numref:`eq-q-predict`.
 
     Parameters
     ----------
@@ -362,8 +365,9 @@ class QGMR(GMR):
         Implements Eqs. (29), (30) and (33) of Chatzis et al. (2012); same
         arguments and shapes as :meth:`lfdtext.gmr.GMR.predict`, with
         ``phi_k(x)`` in place of the classical responsibilities. Book:
-        chapter *From GMR to QGMR*, eqs. (eq-q-phi), (eq-q-predict) and, with
-        ``cov_type="exact"``, (eq-q-exact-cov).
+        chapter :doc:`From GMR to QGMR </notebooks/qgmr>`, eqs. :math:numref:`eq-q-phi`,
+        :math:numref:`eq-q-predict` and, with
+        ``cov_type="exact"``, :math:numref:`eq-q-exact-cov`.
         """
         Xa = self._check_X(X)
         out = self._predict_from_weights(Xa, self._weights(Xa), return_cov)

@@ -142,7 +142,8 @@ def excitation_trajectory(
     Notes
     -----
     The finite Fourier series of the module docstring; book: chapter
-    *Rigid-body dynamics of a 7-DOF arm*, Eq. (eq-rbd-excitation).
+    :doc:`Rigid-body dynamics of a 7-DOF arm </notebooks/rigid_body_dynamics>`, Eq.
+    :math:numref:`eq-rbd-excitation`.
     """
     duration = check_float(duration, "duration", minimum=0.0, strict_minimum=True)
     dt, L, f, margin, vmax, amp = _check_common(None, dt, n_harmonics, base_frequency,

@@ -121,7 +121,8 @@ def inverse_kinematics(
     Notes
     -----
     Each iteration is the damped least-squares (Levenberg-Marquardt) step of
-    the book's equation (eq-robot-dls), chapter *The robot*, plus
+    the book's equation :math:numref:`eq-robot-dls`, chapter
+    :doc:`The robot </notebooks/robot>`, plus
     joint-limit avoidance and the optional posture in the null space of the
     task Jacobian.
     """

@@ -41,7 +41,7 @@ manipulators: the operational space formulation. *IEEE Journal on Robotics
 and Automation*, 3(1), 43-53.
 
 The equation numbers (1)-(2) are this module's own. Book: chapter
-*Dynamical systems from GMR: DS-GMR*, eq. (eq-ds-impedance).
+:doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq. :math:numref:`eq-ds-impedance`.
 """
 from __future__ import annotations
 
@@ -165,8 +165,9 @@ class CartesianImpedance:
     Notes
     -----
     Implements the torque law Eq. (1) of :mod:`lfdtext.robot.impedance`
-    (Hogan, 1985; Khatib, 1987); book: chapter *Dynamical systems from GMR:
-    DS-GMR*, eq. (eq-ds-impedance).
+    (Hogan, 1985; Khatib, 1987); book: chapter
+    :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq.
+    :math:numref:`eq-ds-impedance`.
     """
 
     def __init__(self, sim: MujocoArm, *, rotational_stiffness: float = 50.0,
@@ -254,7 +255,8 @@ class CartesianImpedance:
         Notes
         -----
         Implements Eq. (1) of :mod:`lfdtext.robot.impedance`; book: chapter
-        *Dynamical systems from GMR: DS-GMR*, eq. (eq-ds-impedance).
+        :doc:`Dynamical systems from GMR: DS-GMR </notebooks/dsgmr>`, eq.
+        :math:numref:`eq-ds-impedance`.
         """
         gains = self._check_params()
         sim = self.sim

@@ -201,8 +201,9 @@ class Arm:
         Notes
         -----
         The product of joint transforms along the chain (Featherstone, 2008);
-        book: chapter *The robot*, Eqs. (eq-robot-fk) and, for the pen tip,
-        (eq-robot-tip).
+        book: chapter :doc:`The robot </notebooks/robot>`, Eqs. :math:numref:`eq-robot-fk` and,
+        for the pen tip,
+        :math:numref:`eq-robot-tip`.
         """
         fid = self.frame_id(frame)
         Q, single = check_rows(q, "q", self.nq)
@@ -260,8 +261,10 @@ class Arm:
         Notes
         -----
         The first three terms of Eq. (1) of Yeung & Zhang (2009); book:
-        chapter *Rigid-body dynamics of a 7-DOF arm*, eq. (eq-rbd-dynamics),
-        and chapter *Gaussian process regression*, eq. (eq-gp-rbd).
+        chapter :doc:`Rigid-body dynamics of a 7-DOF arm </notebooks/rigid_body_dynamics>`, eq.
+        :math:numref:`eq-rbd-dynamics`,
+        and chapter :doc:`Gaussian process regression </notebooks/gaussian_processes>`, eq.
+        :math:numref:`eq-gp-rbd`.
         """
         (Q, V, A), single = self._states(q=q, v=v, a=a)
         tau = self._rnea_batch(Q, V, A)
@@ -291,8 +294,9 @@ class Arm:
 
         Notes
         -----
-        ``M`` of Eq. (1) of Yeung & Zhang (2009); book: chapter *Rigid-body
-        dynamics of a 7-DOF arm*, eq. (eq-rbd-dynamics).
+        ``M`` of Eq. (1) of Yeung & Zhang (2009); book: chapter
+        :doc:`Rigid-body dynamics of a 7-DOF arm </notebooks/rigid_body_dynamics>`, eq.
+        :math:numref:`eq-rbd-dynamics`.
         """
         Q, single = check_rows(q, "q", self.nq)
         out = np.empty((Q.shape[0], self.nq, self.nq))
@@ -311,7 +315,8 @@ class Arm:
         Notes
         -----
         ``tau_g`` of Eq. (1) of Yeung & Zhang (2009); book: chapter
-        *Rigid-body dynamics of a 7-DOF arm*, eq. (eq-rbd-dynamics).
+        :doc:`Rigid-body dynamics of a 7-DOF arm </notebooks/rigid_body_dynamics>`, eq.
+        :math:numref:`eq-rbd-dynamics`.
         """
         Q, single = check_rows(q, "q", self.nq)
         out = np.empty((Q.shape[0], self.nq))
@@ -329,7 +334,8 @@ class Arm:
         Notes
         -----
         ``tau_v`` of Eq. (1) of Yeung & Zhang (2009); book: chapter
-        *Rigid-body dynamics of a 7-DOF arm*, eq. (eq-rbd-dynamics).
+        :doc:`Rigid-body dynamics of a 7-DOF arm </notebooks/rigid_body_dynamics>`, eq.
+        :math:numref:`eq-rbd-dynamics`.
         """
         (Q, V), single = self._states(q=q, v=v)
         out = np.empty((Q.shape[0], self.nq))
@@ -357,9 +363,9 @@ class Arm:
         Notes
         -----
         ``tau_f`` of Eq. (1) of Yeung & Zhang (2009), in the model of the
-        book's chapter *Rigid-body dynamics of a 7-DOF arm*,
-        eq. (eq-rbd-friction); also the last term of eq. (eq-gp-rbd) in
-        chapter *Gaussian process regression*.
+        book's chapter :doc:`Rigid-body dynamics of a 7-DOF arm </notebooks/rigid_body_dynamics>`,
+        eq. :math:numref:`eq-rbd-friction`; also the last term of eq. :math:numref:`eq-gp-rbd` in
+        chapter :doc:`Gaussian process regression </notebooks/gaussian_processes>`.
         """
         V, single = check_rows(v, "v", self.nq)
         out = self.damping * V + self.coulomb * np.tanh(V / self.friction_eps)

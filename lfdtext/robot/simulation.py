@@ -337,8 +337,8 @@ class MujocoArm:
         Notes
         -----
         Simulates the feed-forward computed-torque control law, the book's
-        equation (eq-mt-ctc) in chapter *Multi-task GP regression for inverse
-        dynamics*.
+        equation :math:numref:`eq-mt-ctc` in chapter
+        :doc:`Multi-task GP regression for inverse dynamics </notebooks/multitask_gp>`.
         """
         t, n_sub, Qr, Vr, Ar = self._tracking_reference(t, q_ref, v_ref, a_ref)
         T = t.shape[0]

@@ -186,8 +186,8 @@ def lazy_figure8(n: int, width: float = 0.2, height: float = 0.1,
 
     Notes
     -----
-    Samples the curve of the book's equation (eq-robot-fig8), chapter
-    *The robot*.
+    Samples the curve of the book's equation :math:numref:`eq-robot-fig8`, chapter
+    :doc:`The robot </notebooks/robot>`.
     """
     n = check_int(n, "n", minimum=2)
     width = check_float(width, "width", minimum=0.0, strict_minimum=True)

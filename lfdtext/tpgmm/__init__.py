@@ -55,8 +55,9 @@ Calinon, S., Li, Z., Alizadeh, T., Tsagarakis, N. G. and Caldwell, D. G.
 of a Gaussian into a frame, reproduction through products of Gaussians, EM).
 
 The equation numbers (1)-(3) are this module's own; the poster numbers none.
-Book: chapter *Task-parameterised Gaussian mixtures*, eqs. (eq-tp-local),
-(eq-tp-likelihood) and (eq-tp-world).
+Book: chapter :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`, eqs.
+:math:numref:`eq-tp-local`,
+:math:numref:`eq-tp-likelihood` and :math:numref:`eq-tp-world`.
 """
 from __future__ import annotations
 

@@ -147,8 +147,10 @@ class TPGMM(SaveLoadMixin, BaseEstimator):
     and retrieval. *Intelligent Service Robotics* 9(1), 1-29.
 
     Implements Eq. (2) of :mod:`lfdtext.tpgmm`; book: chapter
-    *Task-parameterised Gaussian mixtures*, Eqs. (eq-tp-likelihood),
-    (eq-tp-estep) and (eq-tp-mstep); :meth:`to_gmm` implements Eq. (eq-tp-world).
+    :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`, Eqs.
+    :math:numref:`eq-tp-likelihood`,
+    :math:numref:`eq-tp-estep` and :math:numref:`eq-tp-mstep`; :meth:`to_gmm` implements Eq.
+    :math:numref:`eq-tp-world`.
     """
 
     def __init__(self, n_components: int, *, n_init: int = 1, max_iter: int = 100,

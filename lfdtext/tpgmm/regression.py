@@ -3,8 +3,9 @@
 GMR on the world-frame product GMM (Eq. (3) of :mod:`lfdtext.tpgmm`), or GMR
 in every frame followed by the product of the per-frame predictions; and each
 frame's share of the product's precision (:meth:`TPGMR.frame_relevance`).
-Book: chapter *Task-parameterised Gaussian mixtures*, Eqs. (eq-tp-world),
-(eq-tp-gmr-product) and (eq-tp-relevance).
+Book: chapter :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`, Eqs.
+:math:numref:`eq-tp-world`,
+:math:numref:`eq-tp-gmr-product` and :math:numref:`eq-tp-relevance`.
 """
 from __future__ import annotations
 
@@ -81,9 +82,10 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
     Calinon, S. (2016). A tutorial on task-parameterized movement learning
     and retrieval. *Intelligent Service Robotics* 9(1), 1-29.
 
-    Book: chapter *Task-parameterised Gaussian mixtures*, Eqs. (eq-tp-world)
-    (product, then GMR), (eq-tp-gmr-product) (GMR in every frame, then
-    product) and (eq-tp-relevance) (:meth:`frame_relevance`).
+    Book: chapter :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`, Eqs.
+    :math:numref:`eq-tp-world`
+    (product, then GMR), :math:numref:`eq-tp-gmr-product` (GMR in every frame, then
+    product) and :math:numref:`eq-tp-relevance` (:meth:`frame_relevance`).
     """
 
     def __init__(self, n_components: int, in_dims: Any, *, order: str = "product-then-gmr",
@@ -286,7 +288,8 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
 
         Notes
         -----
-        Book: chapter *Task-parameterised Gaussian mixtures*, Eq. (eq-tp-relevance).
+        Book: chapter :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`, Eq.
+        :math:numref:`eq-tp-relevance`.
         """
         x, A, b, varying = self._check_inputs(x_in, A, b)
         tr = np.stack([np.trace(g.precision, axis1=-2, axis2=-1)

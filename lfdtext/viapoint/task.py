@@ -195,7 +195,8 @@ class ViapointTask:
     Notes
     -----
     The cost is Eq. (25) of Munzer, Stulp & Sigaud (2014); book: chapter
-    *Policy improvement with PI^BB*, eq. (eq-pibb-viapoint-cost).
+    :doc:`Policy improvement with PI^BB </notebooks/pibb>`, eq.
+    :math:numref:`eq-pibb-viapoint-cost`.
 
     References
     ----------

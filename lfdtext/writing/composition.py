@@ -267,9 +267,10 @@ def compose_character(char: str, library: StrokeLibrary,
     Notes
     -----
     A stroke written with one primitive is moved onto its start and goal by
-    the similarity of equation (eq-write-similarity); a compound stroke is cut
-    at the corners of equation (eq-compound-turn) and its pieces are joined by
-    equation (eq-compound-join); book: chapter *Writing new characters*.
+    the similarity of equation :math:numref:`eq-write-similarity`; a compound stroke is cut
+    at the corners of equation :math:numref:`eq-compound-turn` and its pieces are joined by
+    equation :math:numref:`eq-compound-join`; book: chapter
+    :doc:`Writing new characters </notebooks/writing_new_characters>`.
     """
     if not isinstance(compound, (bool, np.bool_)):
         raise TypeError(f"compound must be True or False, got {compound!r}")
@@ -373,7 +374,8 @@ def stroke_distance(generated: np.ndarray, reference: np.ndarray, *, box: float 
     Notes
     -----
     Implements the book's stroke distances (the paper reports none); book:
-    chapter *Writing new characters*, equation (eq-write-distance).
+    chapter :doc:`Writing new characters </notebooks/writing_new_characters>`, equation
+    :math:numref:`eq-write-distance`.
     """
     G = resample_arclength(check_array(generated, "generated", ndim=2, n_columns=2), n)
     R = resample_arclength(check_array(reference, "reference", ndim=2, n_columns=2), n)

@@ -15,7 +15,8 @@ sharply away from the stroke as a *hook* (:func:`is_hook`).
 :func:`sequence_dmps` writes the pieces one after the other, each with its
 own DMP from its start corner to its end corner, overlapping consecutive
 pieces in time so that the pen passes each corner without stopping (book:
-chapter *Writing new characters*, eq. (eq-compound-join)).
+chapter :doc:`Writing new characters </notebooks/writing_new_characters>`, eq.
+:math:numref:`eq-compound-join`).
 """
 from __future__ import annotations
 
@@ -85,8 +86,9 @@ def turning_angles(points: Any, *, scale: float = 60.0) -> tuple[np.ndarray, np.
     Notes
     -----
     The turning angle over a window of length ``w`` is a discrete curvature
-    (turn per length) integrated over ``2 w``; book: chapter *Writing new
-    characters*, equation (eq-compound-turn).
+    (turn per length) integrated over ``2 w``; book: chapter
+    :doc:`Writing new characters </notebooks/writing_new_characters>`, equation
+    :math:numref:`eq-compound-turn`.
     """
     P, s = _check_stroke(points)
     scale = check_float(scale, "scale", minimum=0.0, strict_minimum=True)
@@ -116,7 +118,8 @@ def find_corners(points: Any, *, scale: float = 60.0, threshold: float = 45.0) -
     candidates closer than ``scale`` along the stroke only the sharper is
     kept. Each corner is reported as the index of the input point nearest to
     it along the stroke (never the first or the last point). The turn is
-    equation (eq-compound-turn) of the book's chapter *Writing new characters*.
+    equation :math:numref:`eq-compound-turn` of the book's chapter
+    :doc:`Writing new characters </notebooks/writing_new_characters>`.
 
     Parameters
     ----------
@@ -191,8 +194,9 @@ def is_hook(piece: Any, before: Any, *, max_ratio: float = 0.45, max_length: flo
     sharply away: the angle between the chord of ``before`` and that of
     ``piece`` is at least ``min_turn`` degrees. (Shorter final turns are the
     brush's press at the end of a stroke, not a flick.) Like the turn of
-    equation (eq-compound-turn) of the book's chapter *Writing new
-    characters*, the angle is measured between chords, not between neighbouring
+    equation :math:numref:`eq-compound-turn` of the book's chapter
+    :doc:`Writing new characters </notebooks/writing_new_characters>`, the angle is measured
+    between chords, not between neighbouring
     points.
 
     Raises
@@ -242,8 +246,8 @@ def split_stroke(points: Any, *, scale: float = 60.0, threshold: float = 45.0,
 
     Corners are looked for at two scales: sharp ones over ``scale``, then,
     inside each piece, bends (a 竖弯 turning through a quarter circle) over
-    ``coarse * scale``; each time the turn is equation (eq-compound-turn) of the
-    book's chapter *Writing new characters*.
+    ``coarse * scale``; each time the turn is equation :math:numref:`eq-compound-turn` of the
+    book's chapter :doc:`Writing new characters </notebooks/writing_new_characters>`.
 
     Parameters
     ----------
@@ -374,7 +378,7 @@ def sequence_dmps(dmps: Sequence[DMP], waypoints: Any, durations: Any, *, overla
     ``settle * durations[i]`` more while it comes to rest on its goal). Each
     piece starts before the previous one has ended, ``overlap`` times the
     shorter of the two durations earlier, and the pen follows the sum of the
-    pieces' displacements (eq. (eq-compound-join) of the book):
+    pieces' displacements (eq. :math:numref:`eq-compound-join` of the book):
 
     .. math::
 
@@ -459,7 +463,8 @@ def sequence_dmps(dmps: Sequence[DMP], waypoints: Any, durations: Any, *, overla
     Notes
     -----
     Implements the book's join of compound-stroke pieces; book: chapter
-    *Writing new characters*, equation (eq-compound-join).
+    :doc:`Writing new characters </notebooks/writing_new_characters>`, equation
+    :math:numref:`eq-compound-join`.
     """
     if isinstance(dmps, DMP) or not isinstance(dmps, Sequence) or len(dmps) == 0:
         raise ValueError("dmps must be a non-empty sequence of fitted DMPs")

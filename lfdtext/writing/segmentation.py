@@ -59,7 +59,8 @@ def difference_indicator(z: np.ndarray, threshold: float | None = None) -> np.nd
     Notes
     -----
     Implements Eqs. (4)-(6) of Li, Yang & Giannetti (2019); book: chapter
-    *Teaching with pen lifts*, eqs. (eq-writing-difference) and (eq-writing-gap).
+    :doc:`Teaching with pen lifts </notebooks/writing_segmentation>`, eqs.
+    :math:numref:`eq-writing-difference` and :math:numref:`eq-writing-gap`.
     """
     z = check_array(z, "z", ndim=1, min_rows=2)
     theta = DEFAULT_THRESHOLD if threshold is None else check_float(
@@ -141,8 +142,8 @@ def segment_strokes(
     Notes
     -----
     Cuts a trace with the indicator of Eqs. (4)-(6) of Li, Yang & Giannetti
-    (2019); book: chapter *Teaching with pen lifts*, eqs.
-    (eq-writing-difference) and (eq-writing-gap).
+    (2019); book: chapter :doc:`Teaching with pen lifts </notebooks/writing_segmentation>`, eqs.
+    :math:numref:`eq-writing-difference` and :math:numref:`eq-writing-gap`.
     """
     z = check_array(z, "z", ndim=1, min_rows=1)
     min_length = check_int(min_length, "min_length", minimum=1)
@@ -295,8 +296,9 @@ def boundary_errors(segments, truth) -> tuple[np.ndarray, np.ndarray]:
     Notes
     -----
     Scores the cuts found with Eqs. (4)-(6) of Li, Yang & Giannetti (2019)
-    against a known truth; book: chapter *Teaching with pen lifts*, section
-    *How accurate is it?* (after eq. (eq-writing-gap)).
+    against a known truth; book: chapter
+    :doc:`Teaching with pen lifts </notebooks/writing_segmentation>`, section
+    *How accurate is it?* (after eq. :math:numref:`eq-writing-gap`).
     """
     arrs = []
     for name, value in (("segments", segments), ("truth", truth)):

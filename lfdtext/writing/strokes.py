@@ -352,8 +352,9 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
     -----
     Fits the mixture of Eqs. (1)-(3) of Li, Yang & Giannetti (2019) by EM
     (their Eqs. (14)-(20)) to the aligned repeats of each type, and conditions
-    it on time; book: chapter *DMPs learned from repeated strokes*, eq.
-    (eq-writing-gmm).
+    it on time; book: chapter
+    :doc:`DMPs learned from repeated strokes </notebooks/dmp_strokes>`, eq.
+    :math:numref:`eq-writing-gmm`.
     """
 
     def __init__(self, n_components: int = 20, *, n_points: int = 100, n_basis: int = 40,
@@ -553,8 +554,9 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
 
         Notes
         -----
-        Implements the bend warp of the book, chapter *Writing new
-        characters*, equation (eq-write-bend). The new DMP is fitted to the
+        Implements the bend warp of the book, chapter
+        :doc:`Writing new characters </notebooks/writing_new_characters>`, equation
+        :math:numref:`eq-write-bend`. The new DMP is fitted to the
         bent path as to a demonstration, its forcing term by regression on
         the basis functions (Ijspeert et al. 2013), by the library's own
         fitting (the same settings as its taught primitives).

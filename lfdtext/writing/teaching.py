@@ -21,7 +21,8 @@ Why contexts and not the nine types alone: the taught half of the poem already
 holds all nine types, so a cover over types adds nothing. The library learns a
 type's shape from repeats normalised to a unit chord and writes a target
 stroke by turning and stretching that shape onto the target's chord
-(book: chapter *Writing new characters*, eq. (eq-write-similarity)). How a
+(book: chapter :doc:`Writing new characters </notebooks/writing_new_characters>`, eq.
+:math:numref:`eq-write-similarity`). How a
 stroke bends relative to its chord changes with its size and direction (a
 short left-falling stroke is nearly straight, a long one curves; a
 horizontal stroke that rises is drawn differently from a level one), so

@@ -37,8 +37,9 @@ Li, C., Yang, C. and Giannetti, C. (2019). Segmentation and generalisation
 for writing skills transfer from humans to robots. *Cognitive Computation
 and Systems* 1(1), 20-25 (the stroke types and the characters written).
 
-The equation number (1) is this module's own. Book: chapter *Strokes and
-pads as frames*, Eqs. (eq-tpw-frames) and (eq-tpw-pad).
+The equation number (1) is this module's own. Book: chapter
+:doc:`Strokes and pads as frames </notebooks/tp_writing>`, Eqs. :math:numref:`eq-tpw-frames`
+and :math:numref:`eq-tpw-pad`.
 """
 from __future__ import annotations
 
@@ -124,7 +125,8 @@ def stroke_directions(points: Any, fraction: float = 0.15) -> tuple[np.ndarray, 
     Notes
     -----
     The directions of the frames of Eq. (1) with ``orientation="tangent"``;
-    book: chapter *Strokes and pads as frames*, Eq. (eq-tpw-frames).
+    book: chapter :doc:`Strokes and pads as frames </notebooks/tp_writing>`, Eq.
+    :math:numref:`eq-tpw-frames`.
     """
     P = check_array(points, "points", ndim=2, n_columns=2, min_rows=2)
     f = check_float(fraction, "fraction", minimum=0.0, maximum=0.5, strict_minimum=True)
@@ -165,7 +167,7 @@ def stroke_frames(start: Any, end: Any, scaling: str = "chord", *,
     Notes
     -----
     Implements Eq. (1) of :mod:`lfdtext.writing.tp_strokes`; book: chapter
-    *Strokes and pads as frames*, eq. (eq-tpw-frames).
+    :doc:`Strokes and pads as frames </notebooks/tp_writing>`, eq. :math:numref:`eq-tpw-frames`.
     """
     scaling = _check_scaling(scaling)
     p0 = check_array(start, "start", ndim=(1, 2))
@@ -219,7 +221,8 @@ def pad_frame(pad: Any) -> tuple[np.ndarray, np.ndarray]:
     The local view ``A^{-1}([t, x] - b)`` of a tool position is its time and
     its pad coordinates ``(u, v, height)``, as
     :meth:`lfdtext.robot.workspace.WritingPad.to_pad` gives them. Implements the book's
-    Eq. (eq-tpw-pad), chapter *Strokes and pads as frames*.
+    Eq. :math:numref:`eq-tpw-pad`, chapter
+    :doc:`Strokes and pads as frames </notebooks/tp_writing>`.
     """
     R = getattr(pad, "rotation", None)
     c = getattr(pad, "centre", None)
@@ -293,7 +296,8 @@ def fit_stroke_model(strokes: Sequence[Any], *, n_components: int = 8, n_points:
     Notes
     -----
     The frames are those of Eq. (1) of :mod:`lfdtext.writing.tp_strokes`;
-    book: chapter *Strokes and pads as frames*, Eq. (eq-tpw-frames).
+    book: chapter :doc:`Strokes and pads as frames </notebooks/tp_writing>`, Eq.
+    :math:numref:`eq-tpw-frames`.
     """
     if len(strokes) == 0:
         raise ValueError("strokes must hold at least one repeat")
@@ -369,8 +373,8 @@ class TPStrokeLibrary(SaveLoadMixin, BaseEstimator):
     -----
     Each model is :func:`fit_stroke_model` on the repeats of its type;
     frames by :func:`stroke_frames`, Eq. (1) of
-    :mod:`lfdtext.writing.tp_strokes`; book: chapter *Strokes and pads as
-    frames*, eq. (eq-tpw-frames).
+    :mod:`lfdtext.writing.tp_strokes`; book: chapter
+    :doc:`Strokes and pads as frames </notebooks/tp_writing>`, eq. :math:numref:`eq-tpw-frames`.
     """
 
     def __init__(self, n_components: int = 8, *, n_points: int = 60, scaling: str = "chord",
