@@ -17,8 +17,6 @@ MAX_LINES = 80
 ALLOWED = {
     ("gp/multitask.py", "fit"): "being split into stage functions",
     ("approximators/_lwpr.py", "_update_fields"): "being split into stage functions",
-    ("writing/demonstrations.py", "synthesize_session"):
-        "one line over (its deferred import of the robot extra); to be split",
 }
 
 

@@ -100,21 +100,9 @@ def gpr_from_state(cls: type, state: SavedState) -> Any:
         C.flat[:: n + 1] += float(np.exp(th[j, p + 1])) + jitter[j]
         check_factor(chol[j], C, f"chol[{j}]")
     model._x_scale, model._y_scale = read_scale(state, "x", p), read_scale(state, "y", m)
-    model._X, model._thetas = X, th
+    model._X = X
     model._chol, model._alpha = list(chol), list(alpha)
-    model.n_features_in_, model.n_outputs_ = p, 1 if single else m
-    model.length_scale_ = np.exp(th[:, :p])
-    model.signal_variance_ = np.exp(th[:, p])
-    model.noise_variance_ = np.exp(th[:, p + 1])
-    model.log_marginal_likelihood_, model.jitter_ = lml, jitter
-    if single:
-        model.length_scale_ = model.length_scale_[0]
-        model.signal_variance_ = float(model.signal_variance_[0])
-        model.noise_variance_ = float(model.noise_variance_[0])
-        model.log_marginal_likelihood_ = float(lml[0])
-        model.jitter_ = float(jitter[0])
-    model._single = single
-    return model
+    return model._set_fitted(th, lml, jitter, single)
 
 
 # ---------------------------------------------------------------- LGPR

@@ -225,10 +225,16 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
             self._chol.append(L)
             self._alpha.append(a)
             lml[j] = -(0.5 * Ys[:, j] @ a + np.sum(np.log(np.diag(L))) + 0.5 * n * _LOG_2PI)
+        return self._set_fitted(thetas, lml, jitter, y.ndim == 1)
+
+    def _set_fitted(self, thetas: np.ndarray, lml: np.ndarray, jitter: np.ndarray,
+                    single: bool) -> "GPR":
+        """The fitted attributes from the log hyperparameters (m, p + 2) of each output
+        (``fit`` and ``load`` agree); one output's as scalars when ``single``."""
+        p = thetas.shape[1] - 2
         self._thetas = thetas
-        single = y.ndim == 1
         self.n_features_in_ = p
-        self.n_outputs_ = 1 if single else m
+        self.n_outputs_ = 1 if single else thetas.shape[0]
         self.length_scale_ = np.exp(thetas[:, :p])
         self.signal_variance_ = np.exp(thetas[:, p])
         self.noise_variance_ = np.exp(thetas[:, p + 1])

@@ -334,6 +334,20 @@ class TeachingSession:
         return pad_to_glyph(self.uv[start:stop], self.char_size, self.centres[char_index])
 
 
+def _tilted(base: np.ndarray, wob: np.ndarray) -> np.ndarray:
+    """Pen orientations (n, 3, 3): ``base`` turned by the angles ``wob`` (n, 2) about its x, then y axis."""
+    n = len(wob)
+    ca, sa = np.cos(wob[:, 0]), np.sin(wob[:, 0])
+    cb, sb = np.cos(wob[:, 1]), np.sin(wob[:, 1])
+    Rx = np.zeros((n, 3, 3))
+    Rx[:, 0, 0] = 1
+    Rx[:, 1, 1], Rx[:, 1, 2], Rx[:, 2, 1], Rx[:, 2, 2] = ca, -sa, sa, ca
+    Ry = np.zeros((n, 3, 3))
+    Ry[:, 1, 1] = 1
+    Ry[:, 0, 0], Ry[:, 0, 2], Ry[:, 2, 0], Ry[:, 2, 2] = cb, sb, -sb, cb
+    return base[None] @ Rx @ Ry
+
+
 def synthesize_session(
     text: str = POEM_TAUGHT,
     *,
@@ -434,15 +448,7 @@ def synthesize_session(
         pos, rot = arm.forward_kinematics(q)
     else:
         q = None
-        ca, sa = np.cos(wob[:, 0]), np.sin(wob[:, 0])
-        cb, sb = np.cos(wob[:, 1]), np.sin(wob[:, 1])
-        Rx = np.zeros((n, 3, 3))
-        Rx[:, 0, 0] = 1
-        Rx[:, 1, 1], Rx[:, 1, 2], Rx[:, 2, 1], Rx[:, 2, 2] = ca, -sa, sa, ca
-        Ry = np.zeros((n, 3, 3))
-        Ry[:, 1, 1] = 1
-        Ry[:, 0, 0], Ry[:, 0, 2], Ry[:, 2, 0], Ry[:, 2, 2] = cb, sb, -sb, cb
-        rot = base[None] @ Rx @ Ry
+        rot = _tilted(base, wob)
         pos = world + position_noise * rng.standard_normal(world.shape)
     pose = np.hstack([pos, np.unwrap(euler_zyx(rot), axis=0)])
     return TeachingSession(
