@@ -61,7 +61,7 @@ test: sysdeps $(STAMP)
 	$(MAKE) --no-print-directory executed browser
 
 unit:
-	MPLBACKEND=Agg $(PY) -m pytest tests lfdtext --doctest-modules --ignore=tests/browser --ignore=tests/book -q -p no:cacheprovider
+	MPLBACKEND=Agg $(PY) -m pytest tests lfdtext --doctest-modules --ignore=tests/browser --ignore=tests/book -q -p no:cacheprovider --durations=15
 
 # Not part of `make test`: the strict build already executes every notebook
 # and fails on any error, and `executed` checks its executed copies chapter by
