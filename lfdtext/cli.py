@@ -103,6 +103,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         return 2
     scale = "full" if args.full else "default"
     out = args.out or os.path.join("reproduce", chapter, scale)
+    _check_out_folder(out)
     try:
         options = _experiment_options(reg[chapter][1], args, out)
     except ValueError as exc:
@@ -177,6 +178,18 @@ def _probe_folder(flag: str, folder: str) -> None:
         raise UsageError(f"{flag}: cannot write in the folder {folder!r} ({exc.strerror})") from None
     os.close(fd)
     os.unlink(probe)
+
+
+def _check_out_folder(out: str) -> None:
+    """UsageError unless ``out`` is a folder, or can be made inside a writable one."""
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise UsageError(f"--out: {out!r} is a file, not a folder")
+    parent = os.path.abspath(out)
+    while not os.path.isdir(parent):   # the nearest existing folder: the rest is created
+        if os.path.exists(parent):
+            raise UsageError(f"--out: {parent!r} is a file, not a folder")
+        parent = os.path.dirname(parent)
+    _probe_folder("--out", parent)
 
 
 def _check_file_output(flag: str, path: str) -> list[str]:

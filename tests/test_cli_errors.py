@@ -214,3 +214,27 @@ def _page_rows(folder: Path):
     for f in sorted(folder.glob("page-*.csv")):
         with open(f, newline="") as fh:
             yield from list(csv.reader(fh))[1:]
+
+
+@pytest.mark.parametrize("where", ["a file", "under a file"])
+def test_reproduce_checks_its_output_folder_first(tmp_path, capsys, monkeypatch, where):
+    """`lfdtext reproduce --out` onto or under a file: one line, exit 2, before any run."""
+    ran = []
+    monkeypatch.setattr(cli, "run_experiment", lambda *a, **k: ran.append(a))
+    target = tmp_path / "taken"
+    target.write_text("x")
+    out = target if where == "a file" else target / "sub"
+    assert main(["reproduce", "gmm", "--out", str(out)]) == 2
+    _one_line_error(capsys.readouterr().err, "--out")
+    assert not ran and _files(tmp_path) == ["taken"]
+
+
+def test_reproduce_writes_its_files_whole(tmp_path):
+    """Result.save goes through temporary files: only the named files are left."""
+    from lfdtext.experiments import Result, Table
+
+    table = Table(["a", "b"], [[1, 2.5], [3, 4.0]], caption="t")
+    written = Result({"t": table}, {}).save(tmp_path / "new" / "deep")
+    assert sorted(p.name for p in written) == ["t.csv", "t.md"]
+    assert sorted(p.name for p in (tmp_path / "new" / "deep").iterdir()) == ["t.csv", "t.md"]
+    assert (tmp_path / "new" / "deep" / "t.csv").read_bytes() == b"a,b\r\n1,2.5\r\n3,4.0\r\n"

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import importlib
+import io
 import os
 import pkgutil
 from dataclasses import dataclass, field
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from lfdtext._threads import single_blas_thread
+from lfdtext.persistence import atomic_write
 from lfdtext.experiments._fonts import use_cjk_font
 
 __all__ = [
@@ -117,11 +119,13 @@ class Table:
         return table
 
     def to_csv(self, path: str | os.PathLike) -> None:
-        """Write the table as CSV."""
-        with open(path, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.columns)
-            w.writerows(self.rows)
+        """Write the table as CSV (to a temporary file renamed onto ``path``)."""
+        buf = io.StringIO(newline="")
+        w = csv.writer(buf)
+        w.writerow(self.columns)
+        w.writerows(self.rows)
+        data = buf.getvalue().encode("utf-8")
+        atomic_write(path, lambda fh: fh.write(data))
 
     def column(self, name: str) -> list[Any]:
         """The values of one column."""
@@ -149,16 +153,20 @@ class Result:
     data: Any = None
 
     def save(self, out_dir: str | os.PathLike) -> list[Path]:
-        """Write tables (CSV and Markdown) and figures (PNG) into ``out_dir``."""
+        """Write tables (CSV and Markdown) and figures (PNG) into ``out_dir``, each file
+        to a temporary file renamed onto its name."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         written: list[Path] = []
         for name, table in self.tables.items():
             table.to_csv(out / f"{name}.csv")
-            (out / f"{name}.md").write_text(table.to_markdown(with_caption=True) + "\n", encoding="utf-8")
+            text = (table.to_markdown(with_caption=True) + "\n").encode("utf-8")
+            atomic_write(out / f"{name}.md", lambda fh, text=text: fh.write(text))
             written += [out / f"{name}.csv", out / f"{name}.md"]
         for name, fig in self.figures.items():
-            fig.savefig(out / f"{name}.png", dpi=120, bbox_inches="tight")
+            atomic_write(out / f"{name}.png",
+                         lambda fh, fig=fig: fig.savefig(fh, format="png", dpi=120,
+                                                         bbox_inches="tight"))
             written.append(out / f"{name}.png")
         return written
 
