@@ -99,7 +99,8 @@ def test_lwr_grid_and_intersection():
 
 def test_rbfn_is_ridge_on_its_features():
     Ridge = pytest.importorskip("sklearn.linear_model").Ridge
-    for X, Y, nb in ((X1, Y1, 9), (X2, Y2, [4, 3])):
+    # the last case has fewer samples (20) than basis functions (36): the N x N route
+    for X, Y, nb in ((X1, Y1, 9), (X2, Y2, [4, 3]), (X2[:20], Y2[:20], [6, 6])):
         model = RBFN(nb, regularization=0.3).fit(X, Y)
         Xa = X.reshape(len(X), -1)
         G = _gauss(Xa, model.centers_, np.diagonal(model.widths_, axis1=1, axis2=2))

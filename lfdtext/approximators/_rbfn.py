@@ -83,12 +83,27 @@ class RBFN(MixtureOfLinearModels):
         C, W = grid_centers_widths(Xa, self.n_basis, h)
         sig = np.diagonal(W, axis1=1, axis2=2)
         G = np.exp(-0.5 * np.sum(((Xa[:, None, :] - C[None]) / sig[None]) ** 2, axis=-1))
-        A = G.T @ G
-        A[np.diag_indices_from(A)] += lam
         try:
-            w = np.linalg.solve(A, G.T @ ya)
+            w = _ridge(G, ya, lam)
         except np.linalg.LinAlgError:
             raise ValueError("the normal equations are singular; use regularization > 0") from None
         self._set_representation(offsets=w, positions=C, shapes=W, n_features=d,
                                  n_outputs=ya.shape[1], output_1d=out1d)
         return self
+
+
+def _ridge(G: np.ndarray, y: np.ndarray, lam: float) -> np.ndarray:
+    """Ridge weights ``(G^T G + lam I)^{-1} G^T y``.
+
+    With fewer samples than basis functions (a large grid over many inputs)
+    and ``lam > 0`` the same weights come from the N x N system,
+    ``G^T (G G^T + lam I)^{-1} y``, at O(N^2 M) cost instead of O(M^3).
+    """
+    n, m = G.shape
+    if lam > 0 and n < m:
+        K = G @ G.T
+        K[np.diag_indices_from(K)] += lam
+        return G.T @ np.linalg.solve(K, y)
+    A = G.T @ G
+    A[np.diag_indices_from(A)] += lam
+    return np.linalg.solve(A, G.T @ y)
