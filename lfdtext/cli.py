@@ -45,6 +45,7 @@ import numpy as np
 
 from lfdtext.datasets import load_hanzi_medians
 from lfdtext.experiments import registry, run_experiment
+from lfdtext.persistence import new_file_mode
 from lfdtext.robot import IKError, default_pad, glyph_to_pad, iiwa
 from lfdtext.robot.timing import (TimedTrajectory, binding_limit, iiwa_limits, plot_joint_speeds,
                                   time_scale, trajectory_header, trajectory_metadata,
@@ -274,9 +275,7 @@ class _Staged:
     def __init__(self) -> None:
         self._files: list[tuple[str, str]] = []
         self._made: list[str] = []
-        umask = os.umask(0o022)
-        os.umask(umask)
-        self._mode = 0o666 & ~umask   # what open() would have given the file
+        self._mode = new_file_mode()   # what open() would have given the file
 
     def file(self, target: str) -> str:
         """A new temporary file in the folder of ``target``, with its ending (for matplotlib)."""
@@ -601,7 +600,7 @@ def _compose_letters(args: argparse.Namespace, t0: float):
         raise UsageError(f"--library: {exc}") from None
     try:
         layout = layout_text(args.text, char_size=args.char_size)   # checks the text
-        library.write("".join(dict.fromkeys(layout.chars)))   # names the letters not taught
+        library.check_taught("".join(layout.chars))   # names the letters not taught
     except ValueError as exc:
         raise UsageError(f"TEXT: {str(exc).removeprefix('text: ')}") from None
     gen = _letter_characters(library, layout.chars)

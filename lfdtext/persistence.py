@@ -42,7 +42,7 @@ from typing import IO, Any, Callable
 
 import numpy as np
 
-__all__ = ["check_npy_member", "FORMAT_TAG", "FORMAT_VERSION", "atomic_write", "model_path", "save_model",
+__all__ = ["check_npy_member", "new_file_mode", "FORMAT_TAG", "FORMAT_VERSION", "atomic_write", "model_path", "save_model",
            "load_model", "json_safe_params", "source_digest", "SavedState", "MAX_ARRAY_BYTES",
            "MAX_TOTAL_BYTES", "MAX_ABS_VALUE", "load_path", "describe_path", "check_values",
            "check_weights", "check_spd",
@@ -51,6 +51,17 @@ __all__ = ["check_npy_member", "FORMAT_TAG", "FORMAT_VERSION", "atomic_write", "
 FORMAT_TAG = "lfdtext-model"
 FORMAT_VERSION = 1
 _RESERVED = ("__format__", "__kind__", "__version__", "__params__")
+
+
+def new_file_mode() -> int:
+    """The permissions ``open`` gives a new file under the process's umask (e.g. 0o644).
+
+    Temporary files made by :mod:`tempfile` are private (0o600); a file
+    written through one and renamed takes this mode, as if written directly.
+    """
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o666 & ~umask
 
 
 def atomic_write(path: str | os.PathLike, write_fn: Callable[[IO[bytes]], Any]) -> Path:
@@ -87,6 +98,7 @@ def atomic_write(path: str | os.PathLike, write_fn: Callable[[IO[bytes]], Any]) 
         raise ValueError(f"path: {str(path)!r}: the folder {str(folder)!r} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     try:
+        os.chmod(tmp, new_file_mode())   # mkstemp's 0600 would outlive the rename
         with os.fdopen(fd, "wb") as fh:
             write_fn(fh)
             fh.flush()

@@ -293,3 +293,18 @@ def test_qgmr_load_validates_the_mixture_kind(tmp_path):
     np.savez(tmp_path / "kind.npz", **contents)
     with pytest.raises(ValueError, match="kind.npz.*joint mixture kind 'TPGMM'"):
         QGMR.load(tmp_path / "kind.npz")
+
+
+def test_atomic_write_gives_the_file_the_mode_open_would(tmp_path):
+    """The temporary file is private (mkstemp); the file renamed from it is not."""
+    import os
+    from lfdtext.persistence import atomic_write
+
+    old = os.umask(0o027)
+    try:
+        path = atomic_write(tmp_path / "f.bin", lambda fh: fh.write(b"x"))
+        with open(tmp_path / "direct.bin", "wb") as fh:
+            fh.write(b"x")
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == (tmp_path / "direct.bin").stat().st_mode & 0o777 == 0o640

@@ -275,6 +275,17 @@ class LetterLibrary(SaveLoadMixin, BaseEstimator):
                              f"{''.join(sorted(self.letters_))}")
         return self.letters_[letter]
 
+    def check_taught(self, text: str) -> None:
+        """Raise a ValueError unless ``text`` is a non-empty string of taught letters
+        (and white space); the message names the letters that were not taught."""
+        check_is_fitted(self, "letters_")
+        if not isinstance(text, str) or not text.strip():
+            raise ValueError(f"text must be a non-empty string, got {text!r}")
+        missing = sorted({c for c in text if not c.isspace() and c not in self.letters_})
+        if missing:
+            raise ValueError(f"text: the letters {''.join(missing)!r} were not taught; taught: "
+                             f"{''.join(sorted(self.letters_))}")
+
     def write(self, text: str, *, size: float = 1.0, spacing: float = 0.25,
               origin: Any = (0.0, 0.0)) -> list[list[np.ndarray]]:
         """Lay ``text`` out left to right: the strokes of each letter, in writing order.
@@ -286,12 +297,7 @@ class LetterLibrary(SaveLoadMixin, BaseEstimator):
         check_is_fitted(self, "letters_")
         size = check_float(size, "size", minimum=0.0, strict_minimum=True)
         spacing = check_float(spacing, "spacing", minimum=0.0)
-        if not isinstance(text, str) or not text.strip():
-            raise ValueError(f"text must be a non-empty string, got {text!r}")
-        missing = sorted({c for c in text if not c.isspace() and c not in self.letters_})
-        if missing:
-            raise ValueError(f"text: the letters {''.join(missing)!r} were not taught; taught: "
-                             f"{''.join(sorted(self.letters_))}")
+        self.check_taught(text)
         x, y0 = np.asarray(origin, dtype=float)
         out = []
         for c in text:
