@@ -17,7 +17,7 @@ export PYDEVD_DISABLE_FILE_VALIDATION := 1
 # threaded OpenBLAS slows down on a two-core machine
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: all book test unit nbval book-strict executed browser wheel-check bench sysdeps venv clean
+.PHONY: all book test unit typecheck nbval book-strict executed outputs-reference browser browser-typesetting browser-pages wheel-check bench sysdeps venv clean
 
 all: book
 
@@ -47,25 +47,48 @@ sysdeps:
 	fi
 
 # --- the book --------------------------------------------------------------
+# REPOSITORY_URL=<https address of the repository on GitHub, GitLab or Bitbucket>
+# links every page to its source, its issues and its edit page; without it the
+# book names no repository.
+REPOSITORY_URL ?=
+REPO_CONFIG := _build/_config.repository.yml
+BOOK_CONFIG = $(if $(REPOSITORY_URL),--config $(REPO_CONFIG),)
+define repo_config
+	@if [ -n "$(REPOSITORY_URL)" ]; then $(PY) book/_ext/with_repository.py "$(REPOSITORY_URL)" $(REPO_CONFIG) >/dev/null; fi
+endef
+
 book: sysdeps $(STAMP)
-	$(VENV)/bin/jupyter-book build . --keep-going
+	$(repo_config)
+	$(VENV)/bin/jupyter-book build . $(BOOK_CONFIG) --keep-going
 	@echo "The book is at file://$(CURDIR)/_build/html/index.html"
 
 # --- tests -------------------------------------------------------------------
 # The unit tests and the strict build are independent and each runs on one
 # core (one BLAS thread), so they run side by side; the wheel check (mostly
-# waiting on pip, at low priority) runs beside them; the per-chapter checks and
-# the browser check read the build and follow it.
+# waiting on pip, at low priority) runs beside them, and so does the type
+# check (low priority too: about 25 s of one core from an empty cache, 1 s
+# after); the per-chapter checks and the browser check read the build and
+# follow it.
 test: sysdeps $(STAMP)
-	$(MAKE) --no-print-directory -j3 --output-sync=target unit book-strict wheel-check
+	$(MAKE) --no-print-directory -j4 --output-sync=target unit book-strict wheel-check typecheck
 	$(MAKE) --no-print-directory executed browser
 
 unit:
 	MPLBACKEND=Agg $(PY) -m pytest tests lfdtext --doctest-modules --ignore=tests/browser --ignore=tests/book -q -p no:cacheprovider --durations=15
 
-# Not part of `make test`: the strict build already executes every notebook
-# and fails on any error, and `executed` checks its executed copies chapter by
-# chapter. nbval is kept for running one chapter on its own:
+# mypy on the modules listed under `files` in pyproject.toml's [tool.mypy]
+# (its settings are there too; its cache is _build/mypy)
+typecheck: $(STAMP)
+	nice -n 10 $(PY) -m mypy
+
+# The strict build executes every notebook once; `executed` then checks the
+# executed copies chapter by chapter: every cell ran, the hidden claim checks
+# ran, and every printed and glued output equals its reference under nbval's
+# conventions: its sanitize file (format and parser), its cell tags, images
+# not compared (tests/book/outputs.py). A second
+# execution by nbval itself would add the build's ~5.5 minutes of notebook
+# execution to `make test`. nbval runs one chapter on its own (executing it,
+# outputs not compared: the repository's notebooks carry none):
 #   make nbval NB=notebooks/gmm.ipynb
 NB ?= notebooks
 nbval:
@@ -73,13 +96,30 @@ nbval:
 
 book-strict:
 	rm -rf _build/html _build/.doctrees _build/jupyter_execute
-	$(VENV)/bin/jupyter-book build . -n -W --keep-going
+	$(repo_config)
+	$(VENV)/bin/jupyter-book build . $(BOOK_CONFIG) -n -W --keep-going
 
 executed:
 	$(PY) -m pytest tests/book -q -p no:cacheprovider
 
+# Renew the reference outputs the executed chapters are compared with
+# (tests/book/outputs), from the last build; commit the diff with the change
+# that moved the numbers.
+outputs-reference:
+	cd tests/book && ../../$(PY) -c "import sys; from pathlib import Path; \
+	from outputs import write_references; from test_executed_notebooks import EXECUTED, _chapter_notebooks; \
+	[print(p) for p in write_references(EXECUTED, _chapter_notebooks())]"
+
+# Two Chromium sessions side by side: the typesetting measurements, and the
+# rest (pages, API reference, recorder, animations).
 browser:
-	$(PY) -m pytest tests/browser -q -p no:cacheprovider
+	$(MAKE) --no-print-directory -j2 --output-sync=target browser-typesetting browser-pages
+
+browser-typesetting:
+	$(PY) -m pytest tests/browser/test_typesetting.py -q -p no:cacheprovider
+
+browser-pages:
+	$(PY) -m pytest tests/browser -q -p no:cacheprovider --ignore=tests/browser/test_typesetting.py
 
 # The package as a user installs it: build the sdist and wheel, twine check,
 # install into a clean venv outside the repository (core dependencies, then

@@ -61,20 +61,20 @@ def main() -> list[Figure]:
                  "<= 1"))
 
     # 2. Batch prediction: condition on 3 dims, predict the other 3.
-    in_idx, out_idx = [0, 1, 2], [3, 4, 5]
-    model = GMR.from_gmm(gmm, in_idx, out_idx)
+    in_dims, out_dims = [0, 1, 2], [3, 4, 5]
+    model = GMR.from_gmm(gmm, in_dims, out_dims)
     ref = gmr_lib.GMM(10, priors=gmm.weights_, means=gmm.means_,
                       covariances=gmm.covariances_, random_state=0)
-    Xq = _data(10_000, 6, 10, seed=1)[:, in_idx]
-    diff = np.abs(model.predict(Xq) - ref.predict(np.array(in_idx), Xq)).max()
+    Xq = _data(10_000, 6, 10, seed=1)[:, in_dims]
+    diff = np.abs(model.predict(Xq) - ref.predict(np.array(in_dims), Xq)).max()
     t_ours, t_ref = best_of_pair(lambda: model.predict(Xq),
-                                  lambda: ref.predict(np.array(in_idx), Xq), 9)
+                                  lambda: ref.predict(np.array(in_dims), Xq), 9)
     rows.append(("GMR predict, 10^4 points", "gmr", t_ours, t_ref, t_ours / t_ref, "<= 1"))
 
     # 3. One point at a time.
     x = Xq[0]
     x2 = Xq[:1]
-    idx = np.array(in_idx)
+    idx = np.array(in_dims)
     for _ in range(200):
         model.predict_one(x)
     t_one, t_ref1 = median_pair(lambda: model.predict_one(x), lambda: ref.predict(idx, x2),

@@ -387,7 +387,7 @@ def _sarcos_draw(X, Y, pool, test, joints, n, draw, box):
     # inputs and targets, start s^2 = 1, l = 1 (every input), sigma_n^2 = 0.1,
     # every hyperparameter in [1e-5, 1e5], one L-BFGS-B start
     t0 = time.perf_counter()
-    ours = GPR(length_scale=1.0, signal_variance=1.0, noise_variance=0.1, n_restarts=0,
+    ours = GPR(length_scale=1.0, signal_variance=1.0, noise_variance=0.1, n_init=1,
                length_scale_bounds=box, signal_variance_bounds=box, noise_variance_bounds=box,
                random_state=0).fit(Xtr, Ytr)
     t_ours = time.perf_counter() - t0
@@ -413,7 +413,7 @@ def _sarcos_draw(X, Y, pool, test, joints, n, draw, box):
                                                       for r in refs]))
 
     # GPR as a user gets it: its own start (l = sqrt(p)) and box, one start
-    default = GPR(n_restarts=0, random_state=0).fit(Xtr, Ytr)
+    default = GPR(n_init=1, random_state=0).fit(Xtr, Ytr)
     e_default = nmse(Y[test][:, joints], default.predict(X[test]))
 
     lml_ours, lml_ref = np.empty(len(joints)), np.empty(len(joints))

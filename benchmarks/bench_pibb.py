@@ -13,14 +13,16 @@ of lfdtext's PI^BB against the reference implementation's 2-D via-point demo.
 * The reference implementation dmpbbo reaches, on its 2-D via-point demo
   (RBFN, 10 bases per dimension, zero initial weights, ``Sigma^init = 1000 I``,
   10 samples per update, 40 updates), a median final cost of the mean of
-  0.066 with exploration decay 0.9 and 0.173 with fixed exploration (10
-  seeds, measured with the reference code). The same setting with lfdtext's
+  0.0663 with exploration decay 0.9 and 0.1495 with fixed exploration after
+  39 updates (10 seeds, commit 5f90d3c, measured with the reference code by
+  ``benchmarks/reference/dmpbbo_viapoint.py``). The same setting with lfdtext's
   PI^BB on a re-implementation of that demo's task gives the medians below
   (info; the seeds, hence the samples, differ).
 
 * With ``--full-sample STEP``: the throughput of the full grid of the PI^BB
-  chapter on one worker, measured on every ``STEP``-th point of
-  ``lfdtext.experiments.pibb.grid("full")`` (a stratified sample of all five
+  chapter on one worker, measured on every ``STEP``-th point of the chapter's
+  full grid (:func:`full_grid`, laid out by ``lfdtext.viapoint.grid`` as the
+  chapter's ``grid("full")``, which a test checks; a stratified sample of all five
   approximators), and the projected wall time of the whole grid at 1 and 2
   workers (the numbers ``FULL_GRID_THROUGHPUT`` records).
 
@@ -39,8 +41,11 @@ from lfdtext.approximators import LWR
 from lfdtext.pibb import PIBB
 from lfdtext.sweep import expand_grid, run_grid
 from lfdtext.viapoint import ViapointTask, pibb_session, reference_demo_costs
+from lfdtext.viapoint.grid import PAPER_SIGMA0, TABLE2, layout_grid, session_with_optimum
 
-REFERENCE = {"decay": 0.066, "fixed": 0.173}
+#: dmpbbo's medians on its demo after 39 updates (commit 5f90d3c, 10 seeds), as measured by
+#: ``benchmarks/reference/dmpbbo_viapoint.py`` (the chapter's ``REFERENCE_COSTS``).
+REFERENCE = {"decay": 0.0663, "fixed": 0.1495}
 
 
 def _update_times(task: ViapointTask, n_basis: int, selector=("offsets", "slopes")
@@ -102,22 +107,27 @@ def main() -> list[Figure]:
     for covar_update in ("decay", "fixed", "printed"):
         costs = reference_demo_costs(covar_update, 10)
         ref = REFERENCE.get(covar_update)
-        note = f" (reference {ref})" if ref is not None else " (eq 24)"
-        figures.append(Figure(f"reference demo, median of 10 seeds, {covar_update}{note}",
-                              float(np.median(costs[:, 1]))))
+        note = f" (dmpbbo {ref})" if ref is not None else " (eq 24)"
+        figures.append(Figure(f"reference demo, median of 10 seeds after 39 updates, "
+                              f"{covar_update}{note}", float(np.median(costs[:, 0]))))
     print_figures(figures)
     return figures
 
 
+def full_grid() -> list[dict]:
+    """The full grid of the PI^BB chapter (``lfdtext.experiments.pibb.grid("full")``):
+    the paper's Table 2 with three larger initial explorations and the filtered eq 24."""
+    return layout_grid(TABLE2, PAPER_SIGMA0 + (0.1, 0.3, 1.0), repeats=4, n_updates=1000,
+                       covariance=("pibb",), decay=0.99, learning_rate=0.05)
+
+
 def full_sample(step: int) -> list[Figure]:
     """Sessions per second of every ``step``-th point of the full grid, on one worker."""
-    from lfdtext.experiments import pibb as chapter
-
-    full = chapter.grid("full")
+    full = full_grid()
     points = full[::step]
     with tempfile.TemporaryDirectory() as cache:
         t0 = time.perf_counter()
-        run_grid(chapter.session, points, n_jobs=1, cache_dir=cache, progress=True,
+        run_grid(session_with_optimum, points, n_jobs=1, cache_dir=cache, progress=True,
                  desc="full-grid sample")
         seconds = time.perf_counter() - t0
     rate = len(points) / seconds

@@ -74,8 +74,8 @@ def main(n_demos: int = 20, n_steps: int = 200) -> list[Figure]:
         tp_fit(), gmm_fit()
         t_tp, t_gmm = best_of_pair(tp_fit, gmm_fit, 3)
 
-    model = TPGMR(10, [0], init="time", max_iter=500, random_state=0).fit(X, A, b)
-    other = TPGMR(10, [0], order="gmr-then-product", init="time", max_iter=500,
+    model = TPGMR(10, in_dims=[0], init="time", max_iter=500, random_state=0).fit(X, A, b)
+    other = TPGMR(10, in_dims=[0], order="gmr-then-product", init="time", max_iter=500,
                   random_state=0).fit(X, A, b)
     newA, newb = _reaching(1, n_steps, seed=1)[2:]
     nA, nb = newA[0], newb[0]

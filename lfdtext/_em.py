@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
@@ -198,6 +198,15 @@ class BaseMixture(SaveLoadMixin, DensityMixin, BaseEstimator):
     extend ``_finish_fit(run)`` to keep more of the kept run.
     """
 
+    # parameters every subclass's ``__init__`` sets
+    n_components: int
+    n_init: int
+    max_iter: int
+    tol: float
+    reg_covar: float
+    init: str
+    random_state: int | np.random.Generator | None
+
     # ------------------------------------------------------------ hooks
     def _e_step(self, X: np.ndarray, log_weights: np.ndarray, means: np.ndarray,
                 prec: np.ndarray) -> tuple[np.ndarray, float]:
@@ -259,7 +268,7 @@ class BaseMixture(SaveLoadMixin, DensityMixin, BaseEstimator):
                 break
         return _Run(ll, weights, means, covs, n_iter, converged, history)
 
-    def fit(self, X: Any, y: Any = None) -> "BaseMixture":
+    def fit(self, X: Any, y: Any = None) -> Self:
         """Estimate the mixture's parameters from the rows of ``X``.
 
         Parameters
@@ -327,7 +336,7 @@ class BaseMixture(SaveLoadMixin, DensityMixin, BaseEstimator):
 
     @classmethod
     def from_parameters(cls, weights: Any, means: Any, covariances: Any,
-                        **params: Any) -> "BaseMixture":
+                        **params: Any) -> Self:
         """A ready-to-use mixture with the given parameters (no fitting).
 
         Parameters
@@ -430,7 +439,7 @@ class BaseMixture(SaveLoadMixin, DensityMixin, BaseEstimator):
         """Restore subclass attributes written by ``_state_arrays`` (none by default)."""
 
     @classmethod
-    def _from_state(cls, state: SavedState) -> "BaseMixture":
+    def _from_state(cls, state: SavedState) -> Self:
         """Rebuild a model from saved arrays, validating them as ``fit`` validates data.
 
         Raises ValueError (without the file name; :meth:`load` adds it).

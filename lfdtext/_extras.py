@@ -39,10 +39,11 @@ def as_missing_extra(exc: ModuleNotFoundError) -> MissingExtraError | None:
     """``exc`` as a :class:`MissingExtraError` if the missing module belongs to an extra, else None."""
     if isinstance(exc, MissingExtraError):
         return exc
-    top = (exc.name or "").partition(".")[0]
+    missing = exc.name or ""
+    top = missing.partition(".")[0]
     for extra, modules in EXTRAS.items():
         if top in modules:
-            return MissingExtraError(_message(exc.name, extra), name=exc.name)
+            return MissingExtraError(_message(missing, extra), name=exc.name)
     return None
 
 

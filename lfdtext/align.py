@@ -27,7 +27,7 @@ resample
 """
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -36,7 +36,7 @@ from lfdtext.validation import check_array, check_float, check_int
 __all__ = ["dtw_path", "dtw_align", "lowpass", "resample", "arclength", "resample_arclength"]
 
 
-def _as_sequence(value, name: str) -> np.ndarray:
+def _as_sequence(value: Any, name: str) -> np.ndarray:
     arr = check_array(value, name, ndim=(1, 2), min_rows=1)
     return arr[:, None] if arr.ndim == 1 else arr
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import inspect
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -74,7 +74,7 @@ class BaseEstimator:
         """Parameters of this estimator, as passed to ``__init__``."""
         return {name: getattr(self, name) for name in self._param_names()}
 
-    def _params_for(self, target: type) -> dict[str, Any]:
+    def _params_for(self, target: type[BaseEstimator]) -> dict[str, Any]:
         """The parameters of this estimator that the constructor of ``target`` also takes.
 
         For an estimator that builds another one with the same settings (a
@@ -178,14 +178,14 @@ class SaveLoadMixin:
     def _file_kind(cls) -> str:
         return cls.__name__
 
-    def _state(self, **options: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    def _state(self, *args: Any, **options: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         raise NotImplementedError(f"{type(self).__name__} does not declare its saved state")
 
     @classmethod
     def _from_state(cls, state: SavedState) -> Any:
         raise NotImplementedError(f"{cls.__name__} does not declare how to rebuild itself")
 
-    def save(self, path: str | os.PathLike, **options: Any) -> Path:
+    def save(self, path: str | os.PathLike, *args: Any, **options: Any) -> Path:
         """Write the fitted model to ``path`` (``.npz`` appended if missing), atomically.
 
         The file is written to a temporary file in the same folder, fsynced
@@ -208,7 +208,7 @@ class SaveLoadMixin:
         """
         if self._fitted_attribute:
             check_is_fitted(self, self._fitted_attribute)
-        arrays, params = self._state(**options)
+        arrays, params = self._state(*args, **options)
         return save_model(path, self._file_kind(), arrays, params)
 
     @classmethod
@@ -275,7 +275,10 @@ class RegressorMixin:
     Put it before :class:`BaseEstimator` in the bases.
     """
 
-    _estimator_type = "regressor"
+    _estimator_type: str | None = "regressor"
+
+    if TYPE_CHECKING:
+        def predict(self, X: Any) -> Any: ...
 
     def score(self, X: Any, y: Any) -> float:
         """Coefficient of determination ``R^2`` of :meth:`predict` on ``(X, y)``.
@@ -303,7 +306,7 @@ class DensityMixin:
     Put it before :class:`BaseEstimator` in the bases.
     """
 
-    _estimator_type = "DensityEstimator"
+    _estimator_type: str | None = "DensityEstimator"
 
 
 def check_is_fitted(estimator: Any, attribute: str) -> None:

@@ -39,7 +39,7 @@ import tempfile
 import time
 import warnings
 from dataclasses import replace
-from typing import Callable, Sequence
+from typing import Any, Callable, NoReturn, Sequence
 
 import numpy as np
 
@@ -47,16 +47,17 @@ from lfdtext.datasets import load_hanzi_medians
 from lfdtext.experiments import registry, run_experiment
 from lfdtext.persistence import new_file_mode
 from lfdtext.robot import IKError, default_pad, glyph_to_pad, iiwa
-from lfdtext.robot.timing import (TimedTrajectory, binding_limit, iiwa_limits, plot_joint_speeds,
+from lfdtext.robot.timing import (JointLimits, TimedTrajectory, binding_limit, iiwa_limits,
+                                  plot_joint_speeds,
                                   time_scale, trajectory_header, trajectory_metadata,
                                   write_trajectory_rows)
 from lfdtext.robot.workspace import GLYPH_CENTRE
 from lfdtext.writing import LibraryCacheWarning, cached_library, character_distance
 from lfdtext.writing.composition import GeneratedCharacter, compose_character
-from lfdtext.writing.hands import LetterLibrary
+from lfdtext.writing.hands import LETTER_SIDE, LetterLibrary, letter_characters
 from lfdtext.writing.ink import read_ink
-from lfdtext.writing.layout import layout_text
-from lfdtext.writing.playback import iter_page_plans
+from lfdtext.writing.layout import TextLayout, layout_text
+from lfdtext.writing.playback import WritingPlan, iter_page_plans
 from lfdtext.writing.teaching import TEACHING_SETS
 
 __all__ = ["main"]
@@ -117,7 +118,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         result = run_experiment(chapter, scale=scale, progress=True)
     written = result.save(out)
     for name, table in result.tables.items():
-        print(f"\n{table.caption or name}\n{table.to_markdown()}")
+        print(f"\n{table.caption or name}\n{table.to_markdown(book=False)}")
     print(f"\nwrote {len(written)} files to {out} in {time.perf_counter() - t0:.1f} s")
     return 0
 
@@ -143,10 +144,6 @@ MAX_WHOLE_TEXT = 300
 OUTPUT_SUFFIXES = {"--trajectory": (".csv",), "--svg": (".svg",), "--html": (".html", ".htm"),
                    "--png": (".png", ".pdf", ".svg"), "--speed-figure": (".png", ".pdf", ".svg"),
                    "--out": (".npz",)}
-#: Larger side, in glyph units (the box is 1024), of a taught letter written in its box: the
-#: mean larger side of the medians of the poem's ten taught characters (830; from 734 to 907),
-#: so that letters fill a box as the characters do.
-LETTER_SIDE = 830.0
 
 
 class UsageError(ValueError):
@@ -233,7 +230,7 @@ def _check_write_outputs(args: argparse.Namespace) -> None:
             claimed[key] = flag
 
 
-def _check_work(args: argparse.Namespace, layout, medians: dict) -> None:
+def _check_work(args: argparse.Namespace, layout: TextLayout, medians: dict) -> None:
     """UsageError if the run would exceed its budget, before anything is learned or planned.
 
     The planned pen path lasts at least ``length / pen speed + 0.9 s`` per stroke
@@ -339,7 +336,8 @@ class _SvgFile:
         self.shift = pad_width * 1000.0 + 20.0
         self.lo, self.hi = np.full(2, np.inf), np.full(2, -np.inf)
 
-    def add(self, part) -> None:
+    def add(self, part: WritingPlan) -> None:
+        assert part.page is not None   # iter_page_plans numbers the pages
         uv = part.path.uv * 1000.0
         label = part.path.label
         for k in np.unique(label[label >= 0]):
@@ -364,7 +362,7 @@ class _SvgFile:
         self.body.close()
 
 
-def _save_png(gen, path: str, per_row: int = 10) -> None:
+def _save_png(gen: list[GeneratedCharacter], path: str, per_row: int = 10) -> None:
     """Each written character (upper row) above its reference medians (lower row), ``per_row`` a line."""
     # lazy: matplotlib costs about half a second to import and only --png needs it
     import matplotlib.pyplot as plt
@@ -402,15 +400,17 @@ def _save_png(gen, path: str, per_row: int = 10) -> None:
     plt.close(fig)
 
 
-def _timed(part, limits, args: argparse.Namespace):
+def _timed(part: WritingPlan, limits: JointLimits, args: argparse.Namespace
+           ) -> tuple[TimedTrajectory, dict[str, np.ndarray]]:
     """One page's plan re-timed within the joint limits, and its pen_down and page columns."""
     traj = time_scale(part.q, part.dt, limits, margin=args.margin, rate=args.rate,
                       method=args.time_scaling)
     k = np.clip(np.rint(traj.source_time / part.dt).astype(int), 0, len(part.q) - 1)
+    assert part.page is not None   # iter_page_plans numbers the pages
     return traj, {"pen_down": part.pen_down[k].astype(int), "page": part.page[k]}
 
 
-def _write_csv(staged: _Staged, path: str, traj, columns: dict, meta: dict, *,
+def _write_csv(staged: _Staged, path: str, traj: TimedTrajectory, columns: dict, meta: dict, *,
                totals: dict | None = None) -> None:
     """A trajectory CSV and its JSON beside it, each to a staged temporary file."""
     header = trajectory_header(traj.q.shape[1], columns)
@@ -420,7 +420,7 @@ def _write_csv(staged: _Staged, path: str, traj, columns: dict, meta: dict, *,
     _write_json(staged, path, traj, header, meta, totals)
 
 
-def _write_json(staged: _Staged, path: str, traj, header: list, meta: dict,
+def _write_json(staged: _Staged, path: str, traj: TimedTrajectory, header: list, meta: dict,
                 totals: dict | None) -> None:
     info = trajectory_metadata(traj, header, **(totals or {}))
     info.update(meta)
@@ -433,9 +433,11 @@ class _Totals:
 
     def __init__(self) -> None:
         self.rows, self.samples, self.dt = 0, 0, 0.0
-        self.rv = self.ra = self.last = None
+        self.rv: np.ndarray | None = None
+        self.ra: np.ndarray | None = None
+        self.last: TimedTrajectory | None = None
 
-    def add(self, part, traj) -> None:
+    def add(self, part: WritingPlan, traj: TimedTrajectory) -> None:
         rv, ra = traj.peak_ratios()
         self.rv = rv if self.rv is None else np.maximum(self.rv, rv)
         self.ra = ra if self.ra is None else np.maximum(self.ra, ra)
@@ -449,6 +451,7 @@ class _Totals:
 
     @property
     def duration(self) -> float:
+        assert self.last is not None, "no page was added"
         return (self.rows - 1) / self.last.rate
 
     def as_metadata(self) -> dict:
@@ -462,9 +465,9 @@ def _joined(trajs: list, starts: list) -> TimedTrajectory:
     rows = sum(len(tr.t) for tr in trajs)
     src = np.concatenate([tr.source_time + s0 for tr, s0 in zip(trajs, starts)])
     pieces = [(a + s0, b + s0, k) for tr, s0 in zip(trajs, starts) for a, b, k in tr.pieces]
-    return TimedTrajectory(np.arange(rows) / first.rate, *(np.vstack([getattr(tr, name) for tr in trajs])
-                                                         for name in ("q", "qd", "qdd")),
-                           src, pieces, first.rate, first.margin, first.limits,
+    q, qd, qdd = (np.vstack([getattr(tr, name) for tr in trajs]) for name in ("q", "qd", "qdd"))
+    return TimedTrajectory(np.arange(rows) / first.rate, q, qd, qdd, src, pieces,
+                           first.rate, first.margin, first.limits,
                            starts[-1] + trajs[-1].duration_before)
 
 
@@ -476,7 +479,7 @@ def _metadata(args: argparse.Namespace) -> dict:
                             "clear of the pad"}
 
 
-def _stream_pages(args: argparse.Namespace, layout, gen: list, staged: _Staged,
+def _stream_pages(args: argparse.Namespace, layout: TextLayout, gen: list, staged: _Staged,
                   stack: contextlib.ExitStack) -> dict:
     """Plan the text page by page, re-time each page and write it out as it comes.
 
@@ -494,9 +497,11 @@ def _stream_pages(args: argparse.Namespace, layout, gen: list, staged: _Staged,
         csv = stack.enter_context(open(staged.file(args.trajectory), "w", encoding="utf-8",
                                        newline=""))
     pages = staged.folder(args.pages) if args.pages else None
-    run = {"totals": _Totals(), "q": [], "traj": [], "planned": [], "start": [],
-           "samples": 0, "pages": 0, "seconds": 0.0, "meta": meta, "svg": svg}
+    run: dict[str, Any] = {"totals": _Totals(), "q": [], "traj": [], "planned": [],
+                           "start": [], "samples": 0, "pages": 0, "seconds": 0.0,
+                           "meta": meta, "svg": svg}
     for part in iter_page_plans(gen, layout, speed=args.pen_speed):
+        assert part.page is not None   # iter_page_plans numbers the pages
         p = int(part.page[0])
         run["start"].append(run["samples"] * part.dt)
         run["samples"] += len(part.q)
@@ -505,7 +510,7 @@ def _stream_pages(args: argparse.Namespace, layout, gen: list, staged: _Staged,
             svg.add(part)
         if args.html:
             run["q"].append(part.q)
-        if not timed:
+        if limits is None:   # not timed
             continue
         t1 = time.perf_counter()
         traj, columns = _timed(part, limits, args)
@@ -574,25 +579,8 @@ def _report_timing(args: argparse.Namespace, run: dict) -> None:
           f"(margin {args.margin:g}), {totals.rows} samples, re-timed in {run['seconds']:.1f} s")
 
 
-def _letter_characters(library: LetterLibrary, chars: Sequence[str]) -> list[GeneratedCharacter]:
-    """Each taught letter of ``chars`` as a character in glyph units, for the Chinese pen path.
-
-    The letter's strokes (rolled out in its unit box) are scaled so that their
-    larger side is :data:`LETTER_SIDE` glyph units and centred in the glyph
-    box; a letter has no reference medians.
-    """
-    done: dict[str, GeneratedCharacter] = {}
-    for c in dict.fromkeys(chars):
-        strokes = library.generate(c)
-        pts = np.concatenate(strokes)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        scale = LETTER_SIDE / max(float(np.max(hi - lo)), 1e-12)
-        glyph = [(S - (lo + hi) / 2) * scale + GLYPH_CENTRE for S in strokes]
-        done[c] = GeneratedCharacter(c, glyph, ["letter"] * len(glyph), [], method="letter")
-    return [done[c] for c in chars]
-
-
-def _compose_letters(args: argparse.Namespace, t0: float):
+def _compose_letters(args: argparse.Namespace, t0: float
+                     ) -> tuple[TextLayout, list[GeneratedCharacter]]:
     """``_compose`` for ``--library``: the text written with the letters of a taught hand."""
     try:
         library = LetterLibrary.load(args.library)
@@ -603,14 +591,14 @@ def _compose_letters(args: argparse.Namespace, t0: float):
         library.check_taught("".join(layout.chars))   # names the letters not taught
     except ValueError as exc:
         raise UsageError(f"TEXT: {str(exc).removeprefix('text: ')}") from None
-    gen = _letter_characters(library, layout.chars)
+    gen = letter_characters(library, layout.chars)
     _check_work(args, layout, {g.char: g.strokes for g in gen})   # the strokes stand for medians
     print(f"letter library {args.library} ready in {time.perf_counter() - t0:.1f} s "
           f"({len(library.letters_)} letters: {''.join(sorted(library.letters_))})")
     return layout, gen
 
 
-def _compose(args: argparse.Namespace, t0: float):
+def _compose(args: argparse.Namespace, t0: float) -> tuple[TextLayout, list[GeneratedCharacter]]:
     """The text's layout (checked with the size of the work) and its characters written."""
     if args.library is not None:
         return _compose_letters(args, t0)
@@ -713,7 +701,7 @@ def _cmd_teach(args: argparse.Namespace) -> int:
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (the usage is left to ``--help``)."""
 
-    def error(self, message: str):
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
@@ -740,7 +728,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _add_teach_parser(sub) -> None:
+def _add_teach_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     sp = sub.add_parser("teach", help="learn a hand's letters from recorded ink, for "
                                       "'lfdtext write --library'")
     sp.add_argument("file", metavar="FILE",
@@ -752,7 +740,7 @@ def _add_teach_parser(sub) -> None:
     sp.set_defaults(func=_cmd_teach)
 
 
-def _add_write_parser(sub) -> None:
+def _add_write_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     sp = sub.add_parser("write", help="let the iiwa write characters from the learned strokes")
     sp.add_argument("text", help="characters to write (any of the 9,574 in data/hanzi)")
     sp.add_argument("--html", default=None,

@@ -15,6 +15,7 @@ import json
 import os
 from functools import lru_cache
 from pathlib import Path
+from typing import overload
 
 import numpy as np
 
@@ -143,6 +144,10 @@ def data_path(relative: str) -> Path:
     return path
 
 
+@overload
+def load_letters2d(letter: None = None) -> dict[str, np.ndarray]: ...
+@overload
+def load_letters2d(letter: str) -> np.ndarray: ...
 def load_letters2d(letter: str | None = None) -> dict[str, np.ndarray] | np.ndarray:
     """Real 2-D handwriting demonstrations (PbDlib "2Dletters", GPL v3).
 
@@ -248,9 +253,10 @@ def load_hanzi(chars: str | None = None) -> dict[str, list[np.ndarray]]:
 
 
 @lru_cache(maxsize=2)
-def _hanzi_archive_read(path: str, size: int, mtime_ns: int) -> tuple[np.ndarray, ...]:
+def _hanzi_archive_read(path: str, size: int, mtime_ns: int
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     with np.load(path, allow_pickle=False) as d:
-        arrays = tuple(d[k] for k in ("chars", "char_stroke_start", "stroke_point_start", "points"))
+        arrays = (d["chars"], d["char_stroke_start"], d["stroke_point_start"], d["points"])
     for a in arrays:
         a.flags.writeable = False       # shared by every caller in this process
     return arrays

@@ -7,8 +7,9 @@ a function of a phase variable, not of time:
 .. math::
 
     \\tau \\dot z = \\alpha\\,(\\beta\\,(g - y) - z) + S\\, h(t)\\, f(x(t)), \\qquad
-    \\tau \\dot y = z, \\qquad
-    f(x) = \\frac{\\sum_i w_i\\, \\psi_i(x)}{\\sum_i \\psi_i(x)},\\quad
+    \\tau \\dot y = z,
+
+    f(x) = \\frac{\\sum_i w_i\\, \\psi_i(x)}{\\sum_i \\psi_i(x)},\\qquad
     \\psi_i(x) = \\exp(-h_i (x - c_i)^2).
 
 Two phase/gating systems are available:
@@ -88,12 +89,12 @@ References
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 from scipy.linalg import expm, toeplitz
 
-from lfdtext.approximators._base import split_parameter_vectors
+from lfdtext.approximators._base import MixtureOfLinearModels, split_parameter_vectors
 from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.persistence import json_safe_params
 from lfdtext.validation import (check_array, check_float, check_int, check_magnitude,
@@ -254,6 +255,12 @@ def _one_block(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray,
     return out[0], (out[1] if velocity else None)
 
 
+@overload
+def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray,
+                     *, velocity: Literal[True] = ...) -> tuple[np.ndarray, np.ndarray]: ...
+@overload
+def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray,
+                     *, velocity: bool) -> tuple[np.ndarray, np.ndarray | None]: ...
 def integrate_states(Ad: np.ndarray, Bd: np.ndarray, e0: np.ndarray, f: np.ndarray,
                      *, velocity: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """All states of ``[e, z]_{k+1} = Ad [e, z]_k + Bd f_k`` from ``[e0, 0]``, in O(n).
@@ -362,15 +369,16 @@ class DMP(SaveLoadMixin, BaseEstimator):
         by Gaussian mixture regression over all demonstrations.
     n_components : int, default 10
         Number of Gaussians when ``forcing="gmr"``.
-    reg : float, default 1e-8
-        Ridge penalty (relative to the mean diagonal of the normal equations).
+    regularization : float, default 1e-8
+        Ridge penalty of the least-squares forcing term (``forcing="ls"``),
+        relative to the mean diagonal of the normal equations.
     random_state : None, int or numpy.random.Generator
         Seed for the GMR's EM initialisation (``forcing="gmr"`` only).
     approximator : estimator from :mod:`lfdtext.approximators`, optional
         If given, the forcing term of each dimension is a fitted copy of it
         (the model passed is not changed), learned from the phase to the
         forcing values divided by the gating (see the module notes); it then
-        carries its own settings, so ``n_basis``, ``reg``, ``n_components``
+        carries its own settings, so ``n_basis``, ``regularization``, ``n_components``
         and ``random_state`` are not used, and ``forcing`` must stay
         ``"ls"``. ``None`` (default) keeps the built-in forcing terms.
 
@@ -407,9 +415,9 @@ class DMP(SaveLoadMixin, BaseEstimator):
         scaling: str = "diagonal",
         forcing: str = "ls",
         n_components: int = 10,
-        reg: float = 1e-8,
-        random_state: Any = None,
-        approximator: Any = None,
+        regularization: float = 1e-8,
+        random_state: int | np.random.Generator | None = None,
+        approximator: MixtureOfLinearModels | None = None,
     ) -> None:
         self.n_basis = n_basis
         self.alpha = alpha
@@ -420,7 +428,7 @@ class DMP(SaveLoadMixin, BaseEstimator):
         self.scaling = scaling
         self.forcing = forcing
         self.n_components = n_components
-        self.reg = reg
+        self.regularization = regularization
         self.random_state = random_state
         self.approximator = approximator
 
@@ -439,7 +447,7 @@ class DMP(SaveLoadMixin, BaseEstimator):
         if self.forcing not in _FORCINGS:
             raise ValueError(f"forcing must be one of {_FORCINGS}, got {self.forcing!r}")
         check_int(self.n_components, "n_components", minimum=1)
-        check_float(self.reg, "reg", minimum=0.0)
+        check_float(self.regularization, "regularization", minimum=0.0)
         if self.approximator is not None:
             from lfdtext.approximators import MixtureOfLinearModels
 
@@ -650,7 +658,8 @@ class DMP(SaveLoadMixin, BaseEstimator):
         if self.forcing == "ls":
             Phi = gate[:, None] * self.basis(x)  # (T, n_basis)
             A = n_demos * (Phi.T @ Phi)
-            A[np.diag_indices_from(A)] += self.reg * max(np.trace(A) / A.shape[0], 1e-300)
+            ridge = self.regularization * max(np.trace(A) / A.shape[0], 1e-300)
+            A[np.diag_indices_from(A)] += ridge
             b = Phi.T @ F_ref.sum(axis=0)
             self.weights_ = np.linalg.solve(A, b)
         else:
@@ -776,10 +785,10 @@ class DMP(SaveLoadMixin, BaseEstimator):
             raise ValueError("parameter vectors need a DMP fitted with an approximator "
                              "(DMP(approximator=...)); this one has built-in forcing terms")
 
-    def n_parameters(self, selector: Any) -> int:
+    def parameter_vector_size(self, selector: Any) -> int:
         """Length of :meth:`parameter_vector` for ``selector``."""
         self._check_approximators()
-        return int(sum(m.n_parameters(selector) for m in self.approximators_))
+        return int(sum(m.parameter_vector_size(selector) for m in self.approximators_))
 
     def parameter_vector(self, selector: Any) -> np.ndarray:
         """The selected blocks of every dimension's forcing term, as one vector.
@@ -981,7 +990,7 @@ class DMP(SaveLoadMixin, BaseEstimator):
         return model
 
 
-def _approximator_kinds() -> dict[str, type]:
+def _approximator_kinds() -> dict[str, type[MixtureOfLinearModels]]:
     """The approximator classes a saved DMP's forcing terms may be, by name."""
     from lfdtext.approximators import PerOutput
 

@@ -270,7 +270,7 @@ def simulate(target: Any, K_P: Any, K_V: Any, dt: float, x0: Any = None, v0: Any
     dt = check_float(dt, "dt", minimum=0.0, strict_minimum=True)
     mass = check_float(mass, "mass", minimum=0.0, strict_minimum=True)
 
-    def gains(value, name):
+    def gains(value: Any, name: str) -> np.ndarray:
         G = check_array(value, name, ndim=(2, 3))
         if G.shape[-2:] == (d, d) and G.ndim == 2:
             G = np.broadcast_to(G, (n, d, d))

@@ -350,7 +350,7 @@ class Gaussian:
         S = 0.5 * (S + np.swapaxes(S, -1, -2))
         self._mean = np.broadcast_to(mu, batch + (d,))
         self._cov = np.broadcast_to(S, batch + (d, d))
-        self._chol = cholesky_factors(self._cov, "cov")   # raises if not SPD
+        self._chol: np.ndarray | None = cholesky_factors(self._cov, "cov")   # raises if not SPD
         self._precision: np.ndarray | None = None
 
     @classmethod
@@ -415,8 +415,8 @@ class Gaussian:
         j = self._indices(idx, "idx")
         return Gaussian._trusted(self._mean[..., j], self._cov[..., j[:, None], j])
 
-    def condition(self, in_idx: Any, x: Any) -> "Gaussian":
-        """The distribution of the other dimensions given ``x[in_idx] = x``.
+    def condition(self, in_dims: Any, x: Any) -> "Gaussian":
+        """The distribution of the other dimensions given ``x[in_dims] = x``.
 
         Implements Eqs. (2.81)-(2.82) of Bishop (2006) (see the module docstring); the
         remaining dimensions keep their increasing order. Book: chapter
@@ -424,23 +424,23 @@ class Gaussian:
 
         Parameters
         ----------
-        in_idx : sequence of int
+        in_dims : sequence of int
             Conditioning dimensions; at least one dimension must remain.
-        x : array_like of shape (..., len(in_idx))
+        x : array_like of shape (..., len(in_dims))
             Conditioning values, broadcasting with the batch.
         """
-        i = self._indices(in_idx, "in_idx")
+        i = self._indices(in_dims, "in_dims")
         if np.unique(i).size != i.size:
-            raise ValueError("in_idx must not repeat a dimension")
+            raise ValueError("in_dims must not repeat a dimension")
         if i.size == self.dim:
-            raise ValueError("in_idx must leave at least one dimension to condition")
+            raise ValueError("in_dims must leave at least one dimension to condition")
         o = np.setdiff1d(np.arange(self.dim), i)
         xv = np.asarray(x, dtype=np.float64)
         if xv.ndim == 0:
             xv = xv[None]
         if xv.shape[-1] != i.size:
             raise ValueError(f"x must have {i.size} value(s) on its last axis (one per "
-                             f"in_idx), got shape {xv.shape}")
+                             f"in_dims), got shape {xv.shape}")
         _check_finite("x", xv)
         mean, cov, _, _ = self._condition(i, o, xv)
         return Gaussian._trusted(mean, cov)

@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Any
+from typing import Any, Literal, Self, overload
 
 import numpy as np
 
@@ -76,10 +76,33 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
 
     Parameters
     ----------
-    n_components : int
-        Number of Gaussian components of the joint GMM.
-    n_init, max_iter, tol, reg_covar, init, random_state
-        Passed to :class:`lfdtext.mixture.GMM` when fitting the joint model.
+    n_components : int, default 8
+        Number of Gaussian components of the joint GMM. The default is the
+        canonical case's choice: GMR from time to position on the letters2d
+        demonstrations of G, S and C (every 4th step), each demonstration
+        held out in turn and predicted from the others, 3 seeds. The
+        held-out RMS error levels off at K = 8 (G: 0.0809 at K = 3, 0.0677
+        at 6, 0.0667 at 8, 0.0665 at 12; S: 0.0516, 0.0504, 0.0501 at 6, 8,
+        12; C: 0.0603, 0.0600, 0.0600), where the joint GMM's BIC is lowest
+        for all three letters.
+    n_init : int, default 1
+        EM runs from different initialisations (at least 1); the best is
+        kept. Passed to :class:`lfdtext.mixture.GMM` when fitting the joint model.
+    max_iter : int, default 100
+        Maximum EM iterations per run. Passed to :class:`lfdtext.mixture.GMM` when
+        fitting the joint model.
+    tol : float, default 1e-6
+        Convergence threshold on the mean log-likelihood per sample. Passed
+        to :class:`lfdtext.mixture.GMM` when fitting the joint model.
+    reg_covar : float, default 1e-6
+        Added to the diagonal of every covariance. Passed to
+        :class:`lfdtext.mixture.GMM` when fitting the joint model.
+    init : {"kmeans++", "kmeans", "random"}, default "kmeans++"
+        First responsibilities. Passed to :class:`lfdtext.mixture.GMM` when fitting
+        the joint model.
+    random_state : None, int or numpy.random.Generator
+        Seed of the initialisation. Passed to :class:`lfdtext.mixture.GMM` when
+        fitting the joint model.
     cov_type : {"exact", "phi2"}, default "exact"
         Which covariance :meth:`predict` returns with ``return_cov=True``:
         the exact covariance of the conditional mixture, or the
@@ -89,7 +112,7 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
     ----------
     gmm_ : GMM
         The joint mixture.
-    in_idx_, out_idx_ : ndarray of int
+    in_dims_, out_dims_ : ndarray of int
         Dimensions of ``gmm_`` used as inputs and outputs.
     n_features_in_ : int
         Input dimension ``D_in``.
@@ -134,9 +157,10 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
 
     _tag_overrides = {"target_tags.multi_output": True}  # for scikit-learn's tooling
 
-    def __init__(self, n_components: int, *, n_init: int = 1, max_iter: int = 100,
+    def __init__(self, n_components: int = 8, *, n_init: int = 1, max_iter: int = 100,
                  tol: float = 1e-6, reg_covar: float = 1e-6, init: str = "kmeans++",
-                 random_state: Any = None, cov_type: str = "exact") -> None:
+                 random_state: int | np.random.Generator | None = None,
+                 cov_type: str = "exact") -> None:
         self.n_components = n_components
         self.n_init = n_init
         self.max_iter = max_iter
@@ -152,7 +176,7 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
             raise ValueError(f"cov_type must be one of {list(_COV_TYPES)}, got {self.cov_type!r}")
         return self.cov_type
 
-    def fit(self, X: Any, Y: Any) -> "GMR":
+    def fit(self, X: Any, Y: Any) -> Self:
         """Fit the joint GMM on ``[X, Y]`` and precompute the local models.
 
         Parameters
@@ -201,8 +225,8 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         self.n_iter_ = int(gmm.n_iter_)
 
     @classmethod
-    def from_gmm(cls, gmm: BaseMixture, in_idx: Any, out_idx: Any, *,
-                 cov_type: str = "exact") -> "GMR":
+    def from_gmm(cls, gmm: BaseMixture, in_dims: Any, out_dims: Any, *,
+                 cov_type: str = "exact") -> Self:
         """A regressor from an existing (fitted or hand-built) GMM.
 
         Parameters
@@ -210,11 +234,11 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         gmm : GMM
             A fitted GMM (or one made by :meth:`GMM.from_parameters`); it is
             copied.
-        in_idx : sequence of int
+        in_dims : sequence of int
             Dimensions of ``gmm`` to condition on (the inputs, in this order).
-        out_idx : sequence of int
+        out_dims : sequence of int
             Dimensions to predict (in this order); must not overlap
-            ``in_idx``. Dimensions in neither are marginalised out.
+            ``in_dims``. Dimensions in neither are marginalised out.
         cov_type : {"exact", "phi2"}, default "exact"
 
         Returns
@@ -225,11 +249,11 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
             raise TypeError(f"gmm must be a lfdtext.GMM (or QGMM), got {type(gmm).__name__}")
         check_is_fitted(gmm, "weights_")
         d = gmm.n_features_in_
-        i = check_indices(in_idx, "in_idx", d)
-        o = check_indices(out_idx, "out_idx", d)
+        i = check_indices(in_dims, "in_dims", d)
+        o = check_indices(out_dims, "out_dims", d)
         if np.intersect1d(i, o).size:
             raise ValueError(
-                f"in_idx and out_idx must not share dimensions, both hold "
+                f"in_dims and out_dims must not share dimensions, both hold "
                 f"{np.intersect1d(i, o).tolist()}"
             )
         # Keep the mixture's settings that this class accepts (a QGMM also has
@@ -243,9 +267,9 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         model.output_1d_ = False
         return model
 
-    def _setup(self, gmm: BaseMixture, in_idx: np.ndarray, out_idx: np.ndarray) -> None:
+    def _setup(self, gmm: BaseMixture, in_dims: np.ndarray, out_dims: np.ndarray) -> None:
         """Precompute everything that does not depend on the query point."""
-        i, o = np.asarray(in_idx, dtype=np.intp), np.asarray(out_idx, dtype=np.intp)
+        i, o = np.asarray(in_dims, dtype=np.intp), np.asarray(out_dims, dtype=np.intp)
         mu_i = gmm.means_[:, i].copy()
         mu_o = gmm.means_[:, o].copy()
         k, d_in, d_out = mu_i.shape[0], i.size, o.size
@@ -259,8 +283,8 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         log_norm = np.log(gmm.weights_) + _log_normalisers(L)
 
         self.gmm_ = gmm
-        self.in_idx_ = i
-        self.out_idx_ = o
+        self.in_dims_ = i
+        self.out_dims_ = o
         self.n_features_in_ = int(d_in)
         self.n_outputs_ = int(d_out)
         self.local_models_ = (A, b)
@@ -340,6 +364,14 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         M += self.local_models_[1][:, None, :]
         return M
 
+    @overload
+    def predict(self, X: Any, return_cov: Literal[False] = ...) -> np.ndarray: ...
+    @overload
+    def predict(self, X: Any, return_cov: Literal[True]
+                ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def predict(self, X: Any, return_cov: bool = ...
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def predict(self, X: Any, return_cov: bool = False
                 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Conditional mean ``E[y | x]`` (and covariance) for every row of ``X``.
@@ -425,6 +457,14 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         check_consistent_rows(X=Xa, y=Ya)
         return r2_score(Ya, self.predict(Xa))
 
+    @overload
+    def predict_one(self, x: Any, return_cov: Literal[False] = ...) -> np.ndarray: ...
+    @overload
+    def predict_one(self, x: Any, return_cov: Literal[True]
+                    ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def predict_one(self, x: Any, return_cov: bool = ...
+                    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def predict_one(self, x: Any, return_cov: bool = False
                     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Fast prediction for a single input point.
@@ -507,8 +547,8 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
 
     def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         arrays = {"gmm_" + k: v for k, v in self.gmm_._state_arrays().items()}
-        arrays["in_idx"] = self.in_idx_
-        arrays["out_idx"] = self.out_idx_
+        arrays["in_dims"] = self.in_dims_
+        arrays["out_dims"] = self.out_dims_
         arrays["output_1d"] = np.array(self.output_1d_)
         params = {
             "estimator": json_safe_params(self.get_params()),
@@ -526,7 +566,7 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         return {"GMM": GMM}
 
     @classmethod
-    def _from_state(cls, state: SavedState) -> "GMR":
+    def _from_state(cls, state: SavedState) -> Self:
         params = state.params
         if not all(isinstance(params.get(key), dict) for key in ("estimator", "gmm")):
             raise ValueError("the parameter header lacks the 'estimator' and 'gmm' objects")
@@ -542,7 +582,7 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
                              f"the {gmm.n_components_} components of the saved mixture")
         d = gmm.n_features_in_
         idx = []
-        for name in ("in_idx", "out_idx"):
+        for name in ("in_dims", "out_dims"):
             a = state.raw(name)
             if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "iu":
                 raise ValueError(f"{name} must be a non-empty 1-D integer array, got shape "
@@ -551,8 +591,8 @@ class GMR(SaveLoadMixin, RegressorMixin, BaseEstimator):
                 raise ValueError(f"{name} must hold distinct dimensions in [0, {d}), "
                                  f"got {a.tolist()}")
             idx.append(a.astype(np.intp))
-        if np.intersect1d(*idx).size:
-            raise ValueError("in_idx and out_idx share dimensions")
+        if np.intersect1d(idx[0], idx[1]).size:
+            raise ValueError("in_dims and out_dims share dimensions")
         out1 = state.scalar("output_1d", bool)
         if out1 and idx[1].size != 1:
             raise ValueError("output_1d is set but there is more than one output")

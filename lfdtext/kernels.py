@@ -14,12 +14,14 @@ derivative matrices.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 __all__ = ["squared_distances", "se_ard", "se_ard_log_length_scale_grad"]
 
 
-def _check_scales(length_scale, p: int) -> np.ndarray:
+def _check_scales(length_scale: Any, p: int) -> np.ndarray:
     """Length scales as a (p,) array of finite positive numbers, or raise."""
     try:
         ls = np.asarray(length_scale, dtype=float)
@@ -34,7 +36,7 @@ def _check_scales(length_scale, p: int) -> np.ndarray:
     return np.broadcast_to(ls.reshape(-1), (p,))
 
 
-def _check_variance(variance) -> float:
+def _check_variance(variance: Any) -> float:
     """The signal variance as a finite positive float, or raise."""
     try:
         v = float(variance)

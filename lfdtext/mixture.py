@@ -48,8 +48,14 @@ class GMM(BaseMixture):
 
     Parameters
     ----------
-    n_components : int
-        Number of Gaussian components ``K`` (``1 <= K <= n_samples``).
+    n_components : int, default 8
+        Number of Gaussian components ``K`` (``1 <= K <= n_samples``). The
+        default is the canonical case's choice: on the letters2d
+        demonstrations of G, S and C as ``(t, x, y)`` points (every 4th
+        step), the mean BIC over 3 seeds for K = 1-6, 8, 10, 12 and 15 is
+        lowest at K = 8 for all three letters (G: -4350 against -4130 at
+        K = 6 and -4333 at K = 10; S: -5083 against -4942 and -5071; C: -4706
+        against -4688 and -4675).
     n_init : int, default 1
         Number of EM runs from different initialisations; the run with the
         highest final log-likelihood is kept.
@@ -124,9 +130,9 @@ class GMM(BaseMixture):
     ((2, 2), True)
     """
 
-    def __init__(self, n_components: int, *, n_init: int = 1, max_iter: int = 100,
+    def __init__(self, n_components: int = 8, *, n_init: int = 1, max_iter: int = 100,
                  tol: float = 1e-6, reg_covar: float = 1e-6, init: str = "kmeans++",
-                 random_state: Any = None) -> None:
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.n_components = n_components
         self.n_init = n_init
         self.max_iter = max_iter
@@ -231,8 +237,8 @@ class GMM(BaseMixture):
         X = self.means_[labels] + np.einsum("nde,ne->nd", self.covariances_cholesky_[labels], z)
         return X, labels
 
-    def condition(self, in_idx: Any, x: Any) -> "GMM":
-        """The mixture over the other dimensions given ``x[in_idx] = x``.
+    def condition(self, in_dims: Any, x: Any) -> "GMM":
+        """The mixture over the other dimensions given ``x[in_dims] = x``.
 
         For every component, with ``i`` the conditioning and ``o`` the
         remaining dimensions (in increasing order), Eqs. (2.81)-(2.82) of
@@ -249,25 +255,25 @@ class GMM(BaseMixture):
 
         Parameters
         ----------
-        in_idx : sequence of int
+        in_dims : sequence of int
             Conditioning dimensions (at least one dimension must remain).
-        x : array_like of shape (len(in_idx),)
+        x : array_like of shape (len(in_dims),)
             The conditioning point.
 
         Returns
         -------
         GMM
-            A mixture over ``D - len(in_idx)`` dimensions.
+            A mixture over ``D - len(in_dims)`` dimensions.
         """
         check_is_fitted(self, "weights_")
         d = self.n_features_in_
-        i = check_indices(in_idx, "in_idx", d)
+        i = check_indices(in_dims, "in_dims", d)
         if i.size == d:
-            raise ValueError("in_idx must leave at least one dimension to condition")
+            raise ValueError("in_dims must leave at least one dimension to condition")
         o = np.setdiff1d(np.arange(d), i)
         xv = check_array(x, "x", ndim=(0, 1), min_rows=0).reshape(-1)
         if xv.size != i.size:
-            raise ValueError(f"x must have {i.size} value(s) (one per in_idx), got {xv.size}")
+            raise ValueError(f"x must have {i.size} value(s) (one per in_dims), got {xv.size}")
         joint = Gaussian._trusted(self.means_, self.covariances_)
         means, covs, z, L = joint._condition(i, o, xv)
         log_w = (np.log(self.weights_) - 0.5 * np.einsum("ka,ka->k", z, z)

@@ -38,7 +38,7 @@ import os
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import IO, Any, Callable
+from typing import IO, Any, Callable, overload
 
 import numpy as np
 
@@ -160,8 +160,14 @@ def json_safe_params(params: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+@overload
 def save_model(path: str | os.PathLike, kind: str, arrays: dict[str, np.ndarray],
-               params: dict[str, Any]) -> Path:
+               params: dict[str, Any]) -> Path: ...
+@overload
+def save_model(path: IO[bytes], kind: str, arrays: dict[str, np.ndarray],
+               params: dict[str, Any]) -> IO[bytes]: ...
+def save_model(path: str | os.PathLike | IO[bytes], kind: str, arrays: dict[str, np.ndarray],
+               params: dict[str, Any]) -> Path | IO[bytes]:
     """Write ``arrays`` and ``params`` to ``path`` as an uncompressed ``.npz``, atomically.
 
     Parameters
@@ -185,7 +191,8 @@ def save_model(path: str | os.PathLike, kind: str, arrays: dict[str, np.ndarray]
     for name in arrays:
         if name in _RESERVED:
             raise ValueError(f"arrays: the name {name!r} is reserved")
-    payload = {name: np.asarray(a) for name, a in arrays.items()}
+    # Any: numpy's stub types every keyword of savez as its allow_pickle flag
+    payload: dict[str, Any] = {name: np.asarray(a) for name, a in arrays.items()}
     for name, a in payload.items():
         if a.dtype == object:
             raise ValueError(f"arrays: {name!r} is an object array and cannot be saved")
@@ -193,8 +200,10 @@ def save_model(path: str | os.PathLike, kind: str, arrays: dict[str, np.ndarray]
     payload["__kind__"] = np.array(kind)
     payload["__version__"] = np.array(FORMAT_VERSION)
     payload["__params__"] = np.array(json.dumps(params))
-    if hasattr(path, "write"):   # an open binary file (e.g. io.BytesIO): written as it is
-        np.savez(path, **payload)
+    if not isinstance(path, (str, os.PathLike)):
+        if not hasattr(path, "write"):
+            raise TypeError(f"path must be a str or path-like, got {type(path).__name__}")
+        np.savez(path, **payload)   # an open binary file (e.g. io.BytesIO): written as it is
         return path
     return atomic_write(model_path(path), lambda fh: np.savez(fh, **payload))
 
@@ -210,11 +219,11 @@ MAX_TOTAL_BYTES = 1024 * 2 ** 20
 MAX_ABS_VALUE = 1e150
 
 
-def load_path(path: str | os.PathLike) -> Path:
+def load_path(path: str | os.PathLike | IO[bytes]) -> Path | IO[bytes]:
     """The file :func:`load_model` reads: ``path`` if it exists, else ``path`` + ``.npz``."""
-    if hasattr(path, "read"):
-        return path
     if not isinstance(path, (str, os.PathLike)):
+        if hasattr(path, "read"):
+            return path
         raise TypeError(f"path must be a str or path-like, got {type(path).__name__}")
     given = Path(path)
     return given if given.exists() else model_path(given)
@@ -276,7 +285,8 @@ def _read_members(path: Any) -> dict[str, np.ndarray]:
     return contents
 
 
-def load_model(path: str | os.PathLike, kind: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def load_model(path: str | os.PathLike | IO[bytes], kind: str
+               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Read a file written by :func:`save_model`, checking its header.
 
     ``path`` is read as given if it exists, otherwise with ``.npz`` appended,

@@ -1,6 +1,6 @@
-"""Policy improvement through black-box optimisation (PI^BB).
+"""Policy improvement through black-box optimisation (PIᴮᴮ).
 
-PI^BB [1]_ is an evolution strategy over a Gaussian search distribution
+PIᴮᴮ [1]_ is an evolution strategy over a Gaussian search distribution
 ``N(theta_mu, Sigma)`` on the policy parameters. One update draws ``K``
 samples, evaluates their costs, maps each cost to a weight and moves the
 distribution to the weighted average of the samples:
@@ -80,7 +80,7 @@ MAX_HISTORY_VALUES = 10**9
 
 
 def cost_to_weights(costs: Any, eliteness: float = 10.0) -> np.ndarray:
-    """Normalised PI^BB weights of a batch of costs ([1]_, Eq. 22).
+    """Normalised PIᴮᴮ weights of a batch of costs ([1]_, Eq. 22).
 
     Parameters
     ----------
@@ -105,7 +105,7 @@ def cost_to_weights(costs: Any, eliteness: float = 10.0) -> np.ndarray:
     Notes
     -----
     Implements Eq. (22) of Munzer, Stulp & Sigaud (2014), normalised; book:
-    chapter :doc:`Policy improvement with PI^BB </notebooks/pibb>`, eq.
+    chapter :doc:`Policy improvement with PIᴮᴮ </notebooks/pibb>`, eq.
     :math:numref:`eq-pibb-weights`.
 
     References
@@ -137,7 +137,7 @@ def _relative_costs(J: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PIBBHistory(SaveLoadMixin):
-    """Everything a PI^BB run went through.
+    """Everything a PIᴮᴮ run went through.
 
     Attributes
     ----------
@@ -206,7 +206,7 @@ class PIBBHistory(SaveLoadMixin):
 
 
 class PIBB(BaseEstimator):
-    """PI^BB: reward-weighted averaging of Gaussian samples ([2]_, eqs 20-24).
+    """PIᴮᴮ: reward-weighted averaging of Gaussian samples ([2]_, eqs 20-24).
 
     Parameters
     ----------
@@ -251,8 +251,8 @@ class PIBB(BaseEstimator):
     Notes
     -----
     Implements Eqs. (20)-(24) of Munzer, Stulp & Sigaud (2014) [2]_, the
-    PI^BB of Stulp & Sigaud (2013) [1]_; book: chapter
-    :doc:`Policy improvement with PI^BB </notebooks/pibb>`, eqs. :math:numref:`eq-pibb-sample`,
+    PIᴮᴮ of Stulp & Sigaud (2013) [1]_; book: chapter
+    :doc:`Policy improvement with PIᴮᴮ </notebooks/pibb>`, eqs. :math:numref:`eq-pibb-sample`,
     :math:numref:`eq-pibb-weights`,
     :math:numref:`eq-pibb-mean` and :math:numref:`eq-pibb-covariance`.
 
@@ -266,7 +266,8 @@ class PIBB(BaseEstimator):
 
     def __init__(self, n_samples: int = 15, *, eliteness: float = 10.0,
                  covar_update: str = "pibb", decay: float | None = None,
-                 learning_rate: float | None = None, random_state: Any = None) -> None:
+                 learning_rate: float | None = None,
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.n_samples = n_samples
         self.eliteness = eliteness
         self.covar_update = covar_update
@@ -346,7 +347,7 @@ class PIBB(BaseEstimator):
     # ---------------------------------------------------------------- running
     def optimize(self, cost: Callable[[np.ndarray], Any], theta0: Any, sigma0: Any,
                  n_updates: int) -> PIBBHistory:
-        """Run ``n_updates`` PI^BB updates from ``N(theta0, sigma0)``.
+        """Run ``n_updates`` PIᴮᴮ updates from ``N(theta0, sigma0)``.
 
         Parameters
         ----------

@@ -17,6 +17,9 @@ __all__ = ["min_jerk", "min_jerk_rate", "rotation_2d", "hermite_path"]
 def min_jerk(s: ArrayLike) -> np.ndarray:
     """Minimum-jerk progress ``10 s^3 - 15 s^4 + 6 s^5`` at the phases ``s``.
 
+    The timing law of the lazy figure-8 (Eq. :math:numref:`eq-robot-fig8` of the
+    chapter :doc:`/notebooks/robot`) and of the synthesised strokes of Part IV.
+
     ``s`` runs from 0 (start) to 1 (end); the progress has zero velocity and
     acceleration at both ends. Values of ``s`` outside [0, 1] are not clipped.
 

@@ -66,6 +66,7 @@ depend on global state.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import io
 import json
 import os
@@ -75,6 +76,7 @@ import time
 import warnings
 import zipfile
 from pathlib import Path
+from types import ModuleType
 from typing import IO, Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -82,7 +84,7 @@ import numpy as np
 from lfdtext.persistence import atomic_write, check_npy_member, source_digest
 
 try:   # advisory locks tell a live writer's temporary file from an abandoned one
-    import fcntl
+    fcntl: ModuleType | None = importlib.import_module("fcntl")
 except ImportError:   # pragma: no cover - not on POSIX
     fcntl = None
 
@@ -281,7 +283,8 @@ def remove_abandoned_temporaries(folder: str | os.PathLike, patterns: Sequence[s
     list of Path
         The files removed.
     """
-    root, now, removed = Path(folder), time.time(), []
+    root, now = Path(folder), time.time()
+    removed: list[Path] = []
     if not root.is_dir():
         return removed
     for pattern in patterns:
@@ -377,7 +380,8 @@ def _write_session(path: Path, params: Mapping[str, Any], seed: int,
     described, arrays = _checked_result(result)
     meta = json.dumps({"format": _FORMAT, "params": _canonical(params), "seed": int(seed),
                        "result": described}, ensure_ascii=True)
-    entries = {"__meta__": np.asarray(meta), **arrays}
+    # Any: numpy's stub types every keyword of savez as its allow_pickle flag
+    entries: dict[str, Any] = {"__meta__": np.asarray(meta), **arrays}
     entries["__sha256__"] = np.asarray(_digest(entries))
     buf = io.BytesIO()
     np.savez(buf, **entries)
@@ -504,7 +508,7 @@ def _watch_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="lfdtext-parent-watch", daemon=True).start()
 
 
-def _progress(total: int, initial: int, progress: bool, desc: str | None):
+def _progress(total: int, initial: int, progress: bool, desc: str | None) -> Any:
     if progress:
         from tqdm.auto import tqdm
     else:   # tqdm.auto warns on import in a notebook without ipywidgets
@@ -582,7 +586,8 @@ def run_grid(session: Callable[[dict[str, Any], int], Mapping[str, Any]],
                          "several times)")
     seeds = [session_seed(p, seed) for p in points]
     folder = None if cache_dir is None else _open_folder(Path(cache_dir), fingerprint)
-    results = [None] * len(points) if folder is None else _resume(folder, points, keys, seeds)
+    results: list[dict[str, Any] | None] = ([None] * len(points) if folder is None
+                                            else _resume(folder, points, keys, seeds))
     todo = [i for i, r in enumerate(results) if r is None]
 
     def finish(i: int, result: dict[str, Any]) -> None:
@@ -598,10 +603,13 @@ def run_grid(session: Callable[[dict[str, Any], int], Mapping[str, Any]],
             _run_joblib(session, points, seeds, todo, finish, bar, int(n_jobs))
     finally:
         bar.close()
-    return [{**p, "seed": s, **r} for p, s, r in zip(points, seeds, results)]
+    finished = [r for r in results if r is not None]
+    assert len(finished) == len(points)   # a session that failed has raised
+    return [{**p, "seed": s, **r} for p, s, r in zip(points, seeds, finished)]
 
 
-def _check_arguments(session, seed, n_jobs, dask_address, client, fingerprint) -> None:
+def _check_arguments(session: Any, seed: Any, n_jobs: Any, dask_address: str | None,
+                     client: Any, fingerprint: str | None) -> None:
     if not callable(session):
         raise TypeError(f"session must be callable, got {type(session).__name__}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -615,7 +623,8 @@ def _check_arguments(session, seed, n_jobs, dask_address, client, fingerprint) -
         check_fingerprint(fingerprint)
 
 
-def _resume(folder: Path, points: list, keys: list, seeds: list) -> list:
+def _resume(folder: Path, points: list[dict[str, Any]], keys: list[str], seeds: list[int]
+            ) -> list[dict[str, Any] | None]:
     """The stored result of each point (None where there is none, or it was damaged)."""
     results: list[dict[str, Any] | None] = [None] * len(points)
     for i, (p, k, s) in enumerate(zip(points, keys, seeds)):
@@ -641,7 +650,9 @@ def _open_folder(root: Path, fingerprint: str | None) -> Path:
     return folder
 
 
-def _run_joblib(session, points, seeds, todo, finish, bar, n_jobs) -> None:
+def _run_joblib(session: Callable, points: list[dict[str, Any]], seeds: list[int],
+                todo: list[int], finish: Callable[[int, dict[str, Any]], None], bar: Any,
+                n_jobs: int) -> None:
     if n_jobs == 1:
         for i in todo:
             finish(i, _run_one(session, points[i], seeds[i]))
@@ -658,7 +669,9 @@ def _run_joblib(session, points, seeds, todo, finish, bar, n_jobs) -> None:
         bar.update(1)
 
 
-def _run_dask(session, points, seeds, todo, finish, bar, address, client) -> None:
+def _run_dask(session: Callable, points: list[dict[str, Any]], seeds: list[int],
+              todo: list[int], finish: Callable[[int, dict[str, Any]], None], bar: Any,
+              address: str | None, client: Any) -> None:
     from lfdtext._extras import require
     distributed = require("distributed", "cluster")   # pip install "lfdtext[cluster]"
     Client, as_completed = distributed.Client, distributed.as_completed

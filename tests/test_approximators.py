@@ -172,7 +172,7 @@ def test_vector_round_trip_and_batch(model):
     P0 = model.predict(X)
     sel = model.selectable
     theta = model.parameter_vector(sel)
-    assert theta.shape == (model.n_parameters(sel),)
+    assert theta.shape == (model.parameter_vector_size(sel),)
     np.testing.assert_allclose(model.with_parameter_vector(theta, sel).predict(X), P0,
                                atol=1e-12)
     rng = np.random.default_rng(5)
@@ -267,7 +267,7 @@ def test_selector_errors(model):
     with pytest.raises(ValueError, match=r"theta must have \d+ entries"):
         model.with_parameter_vector(np.zeros(1000), "offsets")
     with pytest.raises(ValueError, match="NaN"):
-        model.predict_batch(X, np.full((2, model.n_parameters("offsets")), np.nan), "offsets")
+        model.predict_batch(X, np.full((2, model.parameter_vector_size("offsets")), np.nan), "offsets")
 
 
 @pytest.mark.parametrize("model, block", [(LWR(3), "priors"), (RBFN(3), "slopes"),
@@ -371,7 +371,7 @@ def test_per_output_is_one_model_per_column():
         ths = th + 0.1 * np.random.default_rng(0).normal(size=(4, th.size))
         loop = np.stack([both.with_parameter_vector(t, sel).predict(X) for t in ths])
         np.testing.assert_allclose(both.predict_batch(X, ths, sel), loop, atol=1e-12)
-        assert both.n_parameters(sel) == th.size
+        assert both.parameter_vector_size(sel) == th.size
         with pytest.raises(ValueError, match="entries per vector"):
             both.predict_batch(X, ths[:, 1:], sel)
     with pytest.raises(TypeError, match="estimator must be"):

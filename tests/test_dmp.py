@@ -300,7 +300,7 @@ def test_rollout_batch_equals_a_loop_and_an_ode_solver():
     dmp = DMP(variant="munzer", approximator=LWR(6)).fit(t, Y)
     sel = ("offsets", "slopes", "centers")
     th = dmp.parameter_vector(sel)
-    assert th.shape == (dmp.n_parameters(sel),) == (2 * 6 * 3,)
+    assert th.shape == (dmp.parameter_vector_size(sel),) == (2 * 6 * 3,)
     thetas = th + 0.2 * np.random.default_rng(0).normal(size=(15, th.size))
     tb, Yb = dmp.rollout_batch(thetas, sel, duration=1.0, dt=0.01)
     assert Yb.shape == (15, 101, 2)
@@ -331,7 +331,7 @@ def test_parameter_vector_round_trip_and_settings_matter():
     dmp = DMP(variant="munzer", approximator=LWR(5)).fit(t, Y)
     same = dmp.with_parameter_vector(dmp.parameter_vector("offsets"), "offsets")
     np.testing.assert_allclose(same.rollout()[1], dmp.rollout()[1], atol=1e-14)
-    zero = dmp.with_parameter_vector(np.zeros(dmp.n_parameters("offsets")), ["offsets"])
+    zero = dmp.with_parameter_vector(np.zeros(dmp.parameter_vector_size("offsets")), ["offsets"])
     assert not np.allclose(zero.rollout()[1], dmp.rollout()[1])
     np.testing.assert_allclose(dmp.parameter_vector("offsets")[:5],
                                dmp.approximators_[0].offsets_[:, 0])

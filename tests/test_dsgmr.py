@@ -228,7 +228,7 @@ def test_attractor_path_from_tpgmr_for_new_frames():
         Af, bf = time_frames(R[None], p[None])
         A.append(Af)
         b.append(bf)
-    model = TPGMR(3, [0], init="time", max_iter=300).fit(np.array(X), np.array(A), np.array(b))
+    model = TPGMR(3, in_dims=[0], init="time", max_iter=300).fit(np.array(X), np.array(A), np.array(b))
     mean, cov = attractor_path(model, t, A[0], b[0])
     np.testing.assert_allclose(mean, X[0][:, 1:], atol=0.05)
     assert cov.shape == (50, 2, 2)

@@ -1,6 +1,7 @@
 """The "One family of function approximators" experiment at a tiny scale, against closed forms."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import matplotlib
@@ -9,14 +10,15 @@ matplotlib.use("Agg")
 
 import numpy as np
 import pytest
+from scipy import stats
 from sklearn.linear_model import Ridge
 
 from lfdtext.experiments import approximators as ex
 from lfdtext.experiments import registry
 from lfdtext.viapoint import ViapointTask
 
-TINY = dict(ex.SETTINGS["default"], sizes=(3, 6), lwpr_init_D=(200.0,), figure=4,
-            figure_irfrls=6)
+TINY = dataclasses.replace(ex.SETTINGS["default"], sizes=(3, 6), lwpr_init_D=(200.0,),
+                           figure=4, figure_irfrls=6, gmr_seed_sizes=(4,))
 
 #: The paper's Table 1: (activation, local model) per algorithm.
 PAPER_TABLE1 = {"LWR": ("normalized gaussian", "line"), "LWPR": ("normalized gaussian", "line"),
@@ -45,8 +47,8 @@ def _rmse(pred, F):
 
 
 def _error(data, name, size):
-    [r] = [r for r in data.errors if r["approximator"] == name and r["size"] == size]
-    return r["rmse"]
+    [r] = [r for r in data.errors if r.approximator == name and r.size == size]
+    return r.rmse
 
 
 def test_registered_under_the_chapter_name():
@@ -86,24 +88,72 @@ def test_irfrls_error_is_batch_ridge_on_its_cosine_features(result):
 
 def test_table1_twin_matches_the_paper(result):
     s = result.data.structure
-    assert {n: (v["activation"], v["local_model"]) for n, v in s.items()} == PAPER_TABLE1
-    assert s["RBFN"]["slopes_zero"] and s["IRFRLS"]["slopes_zero"]
-    assert not s["LWR"]["slopes_zero"]
-    assert [r[0] for r in result.tables["table1"].rows] == list(PAPER_TABLE1)
+    assert {n: (v.activation, v.local_model) for n, v in s.items()} == PAPER_TABLE1
+    assert {n: (r.table1_activation, r.table1_local_model) for r in result.data.table1
+            for n in [r.approximator]} == PAPER_TABLE1
+    assert s["RBFN"].slopes_zero and s["IRFRLS"].slopes_zero
+    assert not s["LWR"].slopes_zero
+    assert result.tables["table1"].column("approximator") == list(PAPER_TABLE1)
     # only GMR has priors; the constant models have no slopes block
-    assert [n for n, v in s.items() if "priors" in v["blocks"]] == ["GMR"]
-    assert {n for n, v in s.items() if "slopes" not in v["blocks"]} == {"RBFN", "IRFRLS"}
+    assert [n for n, v in s.items() if "priors" in v.blocks] == ["GMR"]
+    assert {n for n, v in s.items() if "slopes" not in v.blocks} == {"RBFN", "IRFRLS"}
+
+
+def test_table1_gaps_against_a_closed_form_lwr():
+    x, F = ViapointTask().forcing_targets()
+    E = 5
+    c, _, G = _grid(x, E)
+    own = np.zeros_like(F)
+    origin = np.zeros_like(F)           # the same b, A read as Table 1's A x + b
+    for e in range(E):
+        sw = np.sqrt(G[:, e])[:, None]
+        design = np.stack([np.ones_like(x), x - c[e]], axis=1)
+        b, A = np.linalg.lstsq(sw * design, sw * F, rcond=None)[0]
+        a = (G[:, e] / G.sum(axis=1))[:, None]
+        own += a * (b + A * (x - c[e])[:, None])
+        origin += a * (b + A * x[:, None])
+    m = ex.make_model("LWR", E, TINY).fit(x, F)
+    act_gap, line_gap = ex.table1_gaps(m, x)
+    assert act_gap < 1e-9
+    assert line_gap == pytest.approx(np.abs(origin - own).max(), rel=1e-6)
+    rbfn = ex.make_model("RBFN", E, TINY).fit(x, F)
+    assert ex.table1_gaps(rbfn, x) == (pytest.approx(0.0, abs=1e-9), pytest.approx(0.0, abs=1e-9))
+
+
+def test_gmr_activation_differs_from_table1_by_its_weights(result):
+    [row] = [r for r in result.data.table1 if r.approximator == "GMR"]
+    assert not row.activation_as_printed and row.activation_gap > 0
+
+
+def test_seed_studies(result):
+    x, F = ViapointTask().forcing_targets()
+    studies = result.data.seed_studies
+    assert [(s.approximator, s.size) for s in studies] == [("GMR", 4), ("IRFRLS", 3),
+                                                             ("IRFRLS", 6)]
+    for s in studies:
+        assert s.seeds == tuple(range(10)) and s.rmse.shape == (10,)
+        assert s.n_better == int(np.sum(s.rmse < s.reference_rmse))
+        half = stats.t.ppf(0.975, 9) * s.rmse.std(ddof=1) / math.sqrt(10)
+        assert s.interval.low == pytest.approx(s.rmse.mean() - half, rel=1e-9)
+    for E in (3, 6):            # the reference: ridge regression on the Gaussian grid
+        _, _, G = _grid(x, E)
+        ridge = Ridge(alpha=1e-6, fit_intercept=False).fit(G, F)
+        assert result.data.seed_study("IRFRLS", E).reference_rmse == pytest.approx(
+            _rmse(ridge.predict(G), F), rel=1e-6)
+    # the seeds draw: iRFRLS's ten fits differ
+    assert np.unique(result.data.seed_study("IRFRLS", 6).rmse).size == 10
 
 
 def test_parameter_counts(result):
-    d_out, E = 2, TINY["figure"]
+    d_out, E = 2, TINY.figure
     n = result.data.n_parameters
     assert n["LWR"]["offsets"] == E * d_out
     assert n["LWR"]["offsets+slopes"] == 2 * E * d_out          # one input: slope per output
     assert n["LWR"]["positions+shapes"] == 2 * E                 # shared by the outputs
-    assert n["GMR"]["offsets+slopes+positions+shapes+priors"] == 2 * E * d_out + 3 * E   # offsets, slopes; positions, shapes, priors
+    # offsets and slopes per output; positions, shapes and priors shared
+    assert n["GMR"]["offsets+slopes+positions+shapes+priors"] == 2 * E * d_out + 3 * E
     assert n["RBFN"]["offsets+slopes"] is None
-    assert n["IRFRLS"]["offsets"] == TINY["figure_irfrls"] * d_out
+    assert n["IRFRLS"]["offsets"] == TINY.figure_irfrls * d_out
     E_lwpr = sum(m.n_basis_ for m in result.data.models["LWPR"].estimators_)
     assert n["LWPR"]["offsets"] == E_lwpr                        # one output per copy
 
@@ -112,8 +162,10 @@ def test_tables_and_figure(result):
     errs = result.tables["errors"]
     assert len(errs.rows) == 4 * 2 + 1
     assert all(v > 0 for v in errs.column("RMSE"))
-    assert set(result.figures) == {"fits"}
-    assert len(result.figures["fits"].axes) == 2 * len(ex.NAMES)
+    assert len(result.tables["seeds"].rows) == 3
+    assert set(result.figures) == {"fits_lines", "fits_constants"}
+    assert len(result.figures["fits_lines"].axes) == 2 * 3
+    assert len(result.figures["fits_constants"].axes) == 2 * 2
 
 
 def test_unknown_name_rejected():

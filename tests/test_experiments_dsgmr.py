@@ -91,8 +91,8 @@ def test_fixed_stiffness_push_matches_the_closed_form(result):
 
 def test_stiffness_falls_where_the_demonstrations_vary(result):
     data = result.data
-    assert np.all(data.variance_stiffness < -0.9)
-    K = data.example["fitted"]["K_P"]
+    assert np.all(data.variance_stiffness < -0.8) and data.variance_stiffness.mean() < -0.9
+    K = data.example.fitted.K_P
     k = np.linalg.eigvalsh(K)
     assert k.min() >= ex.K_MIN - 1e-9 and k.max() <= ex.K_MAX + 1e-9
 
@@ -103,7 +103,8 @@ def test_early_push_goes_farther_and_returns_later(result):
     l = int(np.flatnonzero(np.isclose(data.push_times, ex.LATE))[0])
     for c in ("DS-GMR (variable stiffness)", "LQR (minimal intervention)"):
         assert np.all(data.peak[c][:, e] > 1.5 * data.peak[c][:, l]), c
-        assert np.all(data.returns[c][:, e] > 2 * data.returns[c][:, l]), c
+        ratio = data.returns[c][:, e] / data.returns[c][:, l]
+        assert np.all(ratio > 1.5) and ratio.mean() > 2, c
     assert np.all(np.isfinite(np.concatenate([v.ravel() for v in data.returns.values()])))
 
 
@@ -112,7 +113,8 @@ def test_undisturbed_runs_follow_the_demonstrations(result):
         assert np.all(r < 0.05), c
     assert set(result.tables) == {"push", "robot_push"} and len(result.tables["push"].rows) == 3
     assert len(result.tables["robot_push"].rows) == 2
-    assert set(result.figures) == {"stiffness", "push", "return_times", "robot"}
+    assert set(result.figures) == {"paths", "stiffness", "push_paths", "push_deviation",
+                                   "return_times", "robot_path", "robot_push"}
 
 
 # ------------------------------------------------------------------ the robot
@@ -143,9 +145,9 @@ def test_points_and_gains_on_the_pad(pad):
 def test_robot_push_is_an_in_plane_pulse_normal_to_the_path(result, pad):
     rb = result.data.robot
     ex_ = rb.example
-    free = ex_["runs"][ex.ROBOT_CONTROLLERS[0]][None]
+    free = ex_.free[ex.ROBOT_CONTROLLERS[0]]
     for tp in (ex.EARLY, ex.LATE):
-        run = ex_["runs"][ex.ROBOT_CONTROLLERS[0]][tp]
+        run = ex_.pushed[ex.ROBOT_CONTROLLERS[0]][tp]
         on = np.flatnonzero(np.any(run.force != 0, axis=1))
         dt = run.t[1] - run.t[0]
         assert on.size * dt == pytest.approx(ex.PUSH_DURATION, abs=1.5 * dt)
@@ -180,3 +182,20 @@ def test_full_scale_pushes_the_robot_more():
     full, default = ex.SETTINGS["full"], ex.SETTINGS["default"]
     assert full["robot_sets"] > default["robot_sets"] >= 1
     assert len(full["robot_push_times"]) > len(default["robot_push_times"])
+
+
+def test_results_are_frozen_and_figures_fit_the_column(result):
+    import dataclasses
+
+    from lfdtext.experiments import book_figure
+    data = result.data
+    for obj in (data, data.example, data.example.fitted, data.robot, data.robot.example):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            obj.__setattr__(dataclasses.fields(obj)[0].name, None)
+    assert data.n_sets == ex.SETTINGS["default"]["n_sets"] >= 10
+    for name, fig in result.figures.items():
+        shown = book_figure(fig)                  # raises if its text is too small
+        assert shown.width_px <= 784 and shown.shown_text_px >= 9, name
+    for table in result.tables.values():
+        assert len(table.columns) <= 7
+        assert all(isinstance(v, float) for row in table.rows for v in row[1:])

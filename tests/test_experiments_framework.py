@@ -15,10 +15,34 @@ def test_table_markdown_and_csv(tmp_path):
     t = Table(["K", "bic"], [[1, 3.14159], [2, 2.5]], caption="BIC")
     md = t.to_markdown()
     assert md.splitlines()[0] == "| K | bic |"
-    assert "3.142" in md
+    assert "3.14 |" in md
     t.to_csv(tmp_path / "t.csv")
     assert (tmp_path / "t.csv").read_text().splitlines() == ["K,bic", "1,3.14159", "2,2.5"]
     assert t.column("K") == [1, 2]
+
+
+def test_table_typesetting():
+    t = Table(["n", "sigma"], [[1, 2.349e-8], [2, 0.49081], [3, None], [4, 1234.5]],
+              labels={"sigma": "$\\Sigma_0$"}, caption="Errors", name="tbl-errors")
+    md = t.to_markdown(with_caption=True)
+    assert md.startswith("::::{table} Errors\n:name: tbl-errors\n")
+    assert "| n | $\\Sigma_0$ |" in md
+    assert "$2.35 \\times 10^{-8}$" in md and "| 0.491 |" in md and "| — |" in md
+    assert "| 1.23e+03 |" not in md and "$1.23 \\times 10^{3}$" in md
+    plain = t.to_markdown(with_caption=True, book=False)
+    assert "| n | sigma |" in plain and "2.35e-08" in plain and "{table}" not in plain
+
+
+def test_table_folds_long_tables_and_refuses_nan():
+    t = Table(["i"], [[i] for i in range(20)], max_rows=5)
+    md = t.to_markdown()
+    shown, folded = md.split(":::{dropdown} All 20 rows")
+    assert shown.count("\n| ") == 6 and folded.count("\n| ") == 22
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="row 1: a cell holds"):
+            Table(["x"], [[1.0], [bad]]).to_markdown()
+    with pytest.raises(ValueError, match="labels"):
+        Table(["x"], labels={"y": "Y"})
 
 
 def test_table_row_length_checked():

@@ -133,8 +133,9 @@ def test_initialisation_table(result):
     t = result.tables["init"]
     assert len(t.rows) == n_inits * len(d.init_loglik)
     for row in t.rows:
-        assert row[5] <= row[3] <= row[6]          # worst <= mean <= best
-        assert 0.0 <= row[8] <= 1.0
+        assert row[2] <= row[4]                    # mean <= best
+        assert 0.0 <= row[6] <= 1.0
+        assert len(row) <= 7                       # fits the text column
     cap = gmm_chapter.SETTINGS["default"]["init_max_iter"]
     for letter, conv in d.init_converged.items():
         its = d.init_iters[letter]
@@ -145,20 +146,33 @@ def test_initialisation_table(result):
 def test_gaussian_ellipse_radius():
     import matplotlib.pyplot as plt
 
+    from lfdtext.experiments._figures import plot_gaussian_ellipses
+
     fig, ax = plt.subplots()
     mean = np.array([[0.3, -0.1]])
     cov = np.array([[[0.04, 0.015], [0.015, 0.02]]])
-    (patch,) = gmm_chapter.plot_gaussian_ellipses(ax, mean, cov, n_std=2.0)
+    (patch,) = plot_gaussian_ellipses(ax, mean, cov, n_std=2.0)
     pts = patch.get_xy() - mean[0]
     maha = np.einsum("ni,ij,nj->n", pts, np.linalg.inv(cov[0]), pts)
     np.testing.assert_allclose(np.sqrt(maha), 2.0, rtol=1e-10)
     with pytest.raises(ValueError, match="covariances"):
-        gmm_chapter.plot_gaussian_ellipses(ax, mean, cov[:, :1, :1])
+        plot_gaussian_ellipses(ax, mean, cov[:, :1, :1])
     plt.close(fig)
 
 
 def test_gmm_figures(result):
+    import dataclasses
+
+    from lfdtext.experiments import book_figure
     assert set(result.figures) == {"em", "init", "selection", "models"}
+    for name, fig in result.figures.items():
+        shown = book_figure(fig)                  # raises if its text is too small
+        assert shown.width_px <= 784 and shown.shown_text_px >= 9, name
+    d = result.data
+    for obj in (d, d.sampling[0]):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            obj.__setattr__(dataclasses.fields(obj)[0].name, None)
+    assert [r.stride for r in d.sampling] == list(gmm_chapter.SETTINGS["default"]["strides"])
 
 
 # ------------------------------------------------------------------ the sweep runner

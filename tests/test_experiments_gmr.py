@@ -63,8 +63,8 @@ def test_gmr_beats_the_trivial_baseline(result):
     for letter, rmse in d.multi_rmse.items():
         best = rmse.mean(axis=(1, 2)).min()
         # holding the start point is far off; GMR must be well below it
-        assert d.baseline_start[letter] > 0.3, letter
-        assert best < 0.4 * d.baseline_start[letter], letter
+        assert d.baseline_start[letter].mean() > 0.3, letter
+        assert best < 0.4 * d.baseline_start[letter].mean(), letter
         assert best < 0.12, letter
 
 
@@ -73,7 +73,7 @@ def test_gmr_approaches_the_pointwise_mean(result):
     d = result.data
     for letter, rmse in d.multi_rmse.items():
         best = rmse.mean(axis=(1, 2)).min()
-        assert best < 1.1 * d.baseline_mean[letter], letter
+        assert best < 1.1 * d.baseline_mean[letter].mean(), letter
 
 
 def test_one_shot_reproduction(result):
@@ -90,19 +90,20 @@ def test_one_shot_reproduction(result):
 def test_phi2_covariance_is_smaller_than_exact(result):
     d = result.data
     for letter, band in d.band.items():
-        _, c_exact = band["exact"]
-        _, c_phi2 = band["phi2"]
+        _, c_exact = band.exact
+        _, c_phi2 = band.phi2
         # sum h^2 S <= sum h S <= sum h (S + m m^T) - mu mu^T  (Loewner order)
         gap = np.linalg.eigvalsh(c_exact - c_phi2)
         assert gap.min() > -1e-12, letter
-        assert d.coverage[letter]["phi2"] <= d.coverage[letter]["exact"], letter
-        assert d.mean_std[letter]["phi2"] < d.mean_std[letter]["exact"], letter
-        assert 0.5 < d.coverage[letter]["exact"] <= 1.0, letter
+        # per held-out demonstration: the smaller covariance covers no more points
+        assert np.all(d.coverage[letter]["phi2"] <= d.coverage[letter]["exact"]), letter
+        assert np.all(d.mean_std[letter]["phi2"] < d.mean_std[letter]["exact"]), letter
+        assert 0.5 < d.coverage[letter]["exact"].mean() <= 1.0, letter
 
 
 def test_gmr_tables_and_figures(result):
     assert set(result.tables) == {"multi", "one_shot", "baselines", "covariance"}
-    assert set(result.figures) == {"rmse", "bands", "covariance"}
+    assert set(result.figures) == {"rmse", "bands", "band_plane", "covariance"}
     n_k = len(gmr_chapter.SETTINGS["default"]["k_values"])
     assert len(result.tables["multi"].rows) == n_k * len(result.data.multi_rmse)
 
@@ -110,7 +111,8 @@ def test_gmr_tables_and_figures(result):
 def test_baselines_by_hand(result):
     """The two baselines recomputed from the demonstrations with plain numpy."""
     d = result.data
-    n_folds = d.settings["n_folds"]
+    n_folds = gmr_chapter.SETTINGS["default"]["n_folds"]
+    assert n_folds >= 10                     # the draws of the chapter's comparisons
     table = result.tables["baselines"]
     for row, (letter, demos) in zip(table.rows, d.demos.items()):
         start, mean = [], []
@@ -118,12 +120,13 @@ def test_baselines_by_hand(result):
             others = np.delete(demos, h, axis=0)
             start.append(np.sqrt(np.mean(np.sum((demos[h] - others[:, 0].mean(0)) ** 2, axis=1))))
             mean.append(np.sqrt(np.mean(np.sum((demos[h] - others.mean(0)) ** 2, axis=1))))
-        assert d.baseline_start[letter] == pytest.approx(np.mean(start), rel=1e-12)
-        assert d.baseline_mean[letter] == pytest.approx(np.mean(mean), rel=1e-12)
-        one = demos[d.settings["one_shot_demo"]]
+        np.testing.assert_allclose(d.baseline_start[letter], start, rtol=1e-12)
+        np.testing.assert_allclose(d.baseline_mean[letter], mean, rtol=1e-12)
+        one = demos[d.one_shot_demo]
         held_start = np.sqrt(np.mean(np.sum((one - one[0]) ** 2, axis=1)))
         assert d.one_shot_baseline_start[letter] == pytest.approx(held_start, rel=1e-12)
-        assert row[:4] == [letter, len(demos), d.baseline_start[letter], d.baseline_mean[letter]]
+        assert row[:2] == [letter, len(demos)]
+        assert row[2:4] == pytest.approx([np.mean(start), np.mean(mean)], rel=1e-12)
         best = int(np.argmin(d.multi_rmse[letter].mean(axis=(1, 2))))
         assert row[4] == d.k_values[best]
 
@@ -160,3 +163,18 @@ def test_grid_gives_the_same_tables_on_one_and_two_workers_and_when_resumed(monk
     n = len(gmr_chapter.grid("default"))
     assert len(calls) == n and len(list(tmp_path.glob("*/*.npz"))) == n   # only the rest ran
     assert repr(resumed) == repr(one)
+
+
+def test_results_are_frozen_and_figures_fit_the_column(result):
+    import dataclasses
+
+    from lfdtext.experiments import book_figure
+    d = result.data
+    for obj in (d, next(iter(d.band.values()))):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            obj.__setattr__(dataclasses.fields(obj)[0].name, None)
+    for name, fig in result.figures.items():
+        shown = book_figure(fig)                  # raises if its text is too small
+        assert shown.width_px <= 784 and shown.shown_text_px >= 9, name
+    for table in result.tables.values():
+        assert len(table.columns) <= 7

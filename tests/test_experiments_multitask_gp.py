@@ -27,17 +27,51 @@ def test_sarcos_split_is_fixed_and_disjoint():
 
 def test_learning_curves_shapes_and_sanity():
     c = invdyn.learning_curves([40], 1, random_state=0)
-    assert c["gpr"].shape == (1, 1, 7) and c["mtgp"].shape == (1, 1, 7)
-    assert np.all(np.isfinite(c["gpr"])) and np.all(np.isfinite(c["mtgp"]))
+    assert c.gpr.shape == (1, 1, 7) and c.mtgp.shape == (1, 1, 7)
+    assert c.mtgp_diagonal.shape == (1, 1, 7) and c.repeats == 1
+    assert np.all(np.isfinite(c.gpr)) and np.all(np.isfinite(c.mtgp))
     # even 40 examples beat predicting the mean torque on every joint
-    assert np.all(c["gpr"] < 1.0) and np.all(c["mtgp"] < 1.0)
-    R = c["task_correlation"][0, 0]
+    assert np.all(c.gpr < 1.0) and np.all(c.mtgp < 1.0) and np.all(c.mtgp_diagonal < 1.0)
+    R = c.task_correlation[0, 0]
     np.testing.assert_allclose(np.diag(R), 1.0)
     assert np.all(np.linalg.eigvalsh(R) > -1e-10)
     table = invdyn._table(c)
-    assert table.column("model") == ["GPR", "multi-task GPR"]
+    assert table.column("joint") == list(range(1, 8))
+    assert table.column("GPR") == [float(v) for v in c.gpr[0, 0]]
+    assert len(table.columns) <= 7
+    table.to_markdown()
     with pytest.raises(ValueError, match="repeats"):
         invdyn.learning_curves([40], 0)
+    with pytest.raises(ValueError, match="at least 10 draws"):
+        invdyn.size_comparisons(c)
+
+
+def test_size_comparisons_against_scipy():
+    """Means, paired differences and their intervals against scipy's t distribution."""
+    from scipy import stats
+
+    rng = np.random.default_rng(4)
+    gpr = rng.uniform(0.05, 0.1, size=(2, 12, 7))
+    mtgp = gpr * rng.uniform(0.8, 1.1, size=gpr.shape)
+    diag = gpr * rng.uniform(0.9, 1.2, size=gpr.shape)
+    c = invdyn.SarcosCurves(sizes=np.array([100, 200]), gpr=gpr, mtgp=mtgp,
+                            mtgp_diagonal=diag, task_correlation=np.zeros((2, 12, 7, 7)))
+    comps = invdyn.size_comparisons(c)
+    assert [k.n for k in comps] == [100, 200]
+    for i, k in enumerate(comps):
+        d = mtgp[i].mean(1) - gpr[i].mean(1)
+        half = stats.t.ppf(0.975, 11) * stats.sem(d)
+        assert k.difference.difference.mean == pytest.approx(d.mean(), rel=1e-12)
+        assert k.difference.difference.low == pytest.approx(d.mean() - half, rel=1e-9)
+        assert k.difference.a_lower == int(np.sum(d < 0))
+        e = mtgp[i].mean(1) - diag[i].mean(1)
+        assert k.coupling.difference.mean == pytest.approx(e.mean(), rel=1e-12)
+        f = diag[i].mean(1) - gpr[i].mean(1)
+        assert k.lengths.difference.mean == pytest.approx(f.mean(), rel=1e-12)
+        assert k.gpr.mean == pytest.approx(gpr[i].mean(), rel=1e-12)
+    t = invdyn._comparison_table(comps)
+    assert t.column("mtgp_lower") == [k.difference.a_lower for k in comps]
+    assert len(t.columns) <= 7 and "multi-task − GPR" in t.to_markdown()
 
 
 def test_simulated_torques_are_mujocos_own():
@@ -87,12 +121,12 @@ def test_iiwa_dataset_rows_and_noise():
 
 def test_iiwa_residual_learning_on_held_out_trajectories():
     models = invdyn.iiwa_residual_models(2, 1, 100, trajectory_duration=10.0, random_state=0)
-    s = models["nmse"]
+    s = models.nmse
     # the held-out trajectory: 1000 rows of a trajectory no training row comes from
-    assert models["X_test"].shape == (1000, 21) and models["X_train"].shape == (100, 21)
-    np.testing.assert_array_equal(models["trajectory_test"], 2)
-    assert set(models["trajectory_train"]) <= {0, 1}
-    gap = np.min(np.linalg.norm(models["X_test"][:, None, :] - models["X_train"][None], axis=2),
+    assert models.X_test.shape == (1000, 21) and models.X_train.shape == (100, 21)
+    np.testing.assert_array_equal(models.trajectory_test, 2)
+    assert set(models.trajectory_train) <= {0, 1}
+    gap = np.min(np.linalg.norm(models.X_test[:, None, :] - models.X_train[None], axis=2),
                  axis=1)
     assert gap.min() > 0.1                     # no training row next to a test row
     # learning the residual beats the nominal rigid-body model on every joint but the
@@ -102,19 +136,23 @@ def test_iiwa_residual_learning_on_held_out_trajectories():
     # the rigid-body model leaves the friction-dominated wrist (joints 5-7) unexplained
     assert np.all(s["nominal rigid body"][4:] > 0.9)
     # rows between training rows of the same trajectories are easier than new trajectories
-    assert np.mean(models["nmse_seen"]["nominal + multi-task GPR"]) < np.mean(
+    assert np.mean(models.nmse_seen["nominal + multi-task GPR"]) < np.mean(
         s["nominal + multi-task GPR"])
     with pytest.raises(ValueError, match="n_train"):
         invdyn.iiwa_residual_models(1, 1, 10_000, trajectory_duration=1.0)
 
     tr = invdyn.tracking_comparison(models, duration=0.6)
-    res = tr["results"]
+    res = tr.results
     assert set(res) == {"PD", "PD + exact rigid body", "PD + nominal rigid body",
                         "PD + nominal + GPR", "PD + nominal + multi-task GPR"}
     # a dynamics feed-forward term beats PD alone
     assert res["PD + exact rigid body"].ee_rms < res["PD"].ee_rms
     table = invdyn._tracking_table(tr)
-    assert len(table.rows) == 5
+    assert len(table.rows) == 5 and len(table.columns) <= 7
+    assert table.column("tool RMS (mm)") == [1e3 * r.ee_rms for r in res.values()]
+    nm = invdyn._nmse_table(s)
+    assert nm.column("joint")[-1] == "mean" and len(nm.columns) <= 7
+    assert nm.column("nominal + GPR")[-1] == pytest.approx(np.mean(s["nominal + GPR"]))
 
 
 def test_full_scale_uses_the_rows_that_exist():
@@ -155,9 +193,8 @@ def test_learning_curves_are_the_same_on_one_and_two_workers_and_when_resumed(mo
     resumed = curves(cache_dir=tmp_path)
     assert len(calls) == 2 and len(list(tmp_path.glob("*/*.npz"))) == 2   # only the rest ran
     for other in (two, resumed):
-        assert set(other) == set(one)
-        for key in one:
-            np.testing.assert_array_equal(other[key], one[key])
+        for key in ("sizes", "gpr", "mtgp", "mtgp_diagonal", "task_correlation"):
+            np.testing.assert_array_equal(getattr(other, key), getattr(one, key))
 
 
 def test_a_sarcos_session_is_the_two_models_fitted_on_its_rows():
@@ -167,10 +204,22 @@ def test_a_sarcos_session_is_the_two_models_fitted_on_its_rows():
     X, Y, pool, test = sarcos_split()
     rows = pool[:25]
     out = invdyn.sarcos_session(dict(n=25, repeat=0, rows=rows.tolist(), fit_seed=7,
-                                     n_restarts=0), 0)
+                                     n_init=1), 0)
     with single_blas_thread():
-        g = GPR(n_restarts=0, random_state=7).fit(X[rows], Y[rows])
-        mt = MultiTaskGP(n_restarts=0, random_state=7).fit(X[rows], Y[rows])
+        g = GPR(n_init=1, random_state=7).fit(X[rows], Y[rows])
+        mt = MultiTaskGP(n_init=1, random_state=7).fit(X[rows], Y[rows])
         np.testing.assert_allclose(out["gpr"], nmse(Y[test], g.predict(X[test])), rtol=1e-10)
         np.testing.assert_allclose(out["mtgp"], nmse(Y[test], mt.predict(X[test])), rtol=1e-10)
+        # seven GPs with the multi-task hyperparameters, K^f made diagonal: the dense formula
+        from lfdtext.kernels import se_ard
+        Xr, Yr = X[rows], Y[rows]
+        Zr, Zt = ((A - Xr.mean(0)) / Xr.std(0) for A in (Xr, X[test]))   # standardised
+        mu, sd = Yr.mean(0), Yr.std(0)
+        dense = np.empty((len(test), 7))
+        for k in range(7):
+            K = mt.task_covariance_[k, k] * se_ard(Zr, Zr, mt.length_scale_)
+            K[np.diag_indices_from(K)] += mt.noise_variance_[k]
+            Ks = mt.task_covariance_[k, k] * se_ard(Zt, Zr, mt.length_scale_)
+            dense[:, k] = mu[k] + sd[k] * (Ks @ np.linalg.solve(K, (Yr[:, k] - mu[k]) / sd[k]))
+        np.testing.assert_allclose(out["mtgp_diagonal"], nmse(Y[test], dense), rtol=1e-6)
     np.testing.assert_allclose(out["task_correlation"], mt.task_correlation_, rtol=1e-10)

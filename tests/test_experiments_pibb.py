@@ -9,6 +9,7 @@ information gain of every candidate root split computed by brute force.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import matplotlib
@@ -88,29 +89,69 @@ def test_the_grid_is_the_same_on_one_and_two_workers(tmp_path):
         assert a["optimum"] == b["optimum"]
 
 
-def _row(name, D, sel, s0, final, optimum, repeat, n=4):
+def _row(name, D, sel, s0, final, optimum, repeat, n=4, covar="decay"):
     curve = np.linspace(10.0, final, n)
-    return dict(approximator=name, fa={"n_basis": D}, selector=sel, sigma0=s0, repeat=repeat,
-                seed=repeat, initial_cost=10.0, final_cost=final, curve=curve, optimum=optimum)
+    return ex.Session(approximator=name, fa={"n_basis": D}, selector=sel, sigma0=s0,
+                      n_updates=n - 1, covar_update=covar,
+                      decay=0.99 if covar == "decay" else None,
+                      learning_rate=0.05 if covar == "pibb" else None, repeat=repeat,
+                      seed=repeat, initial_cost=10.0, final_cost=final, curve=curve,
+                      optimum=optimum)
 
 
 def test_summary_best_and_top_by_hand():
     rows = [_row("LWR", 5, "offsets", 0.3, f, 0.04, r) for r, f in enumerate((0.06, 0.08))]
     rows += [_row("LWR", 3, "offsets", 0.3, f, 0.05, r) for r, f in enumerate((0.05, 0.11))]
     rows += [_row("RBFN", 5, "offsets", 1.0, 0.2, 0.06, 0)]
-    data = ex.PIBBData(settings={"top_fraction": 0.5}, rows=rows)
+    data = ex.PIBBData(settings={"top_fraction": 0.5}, rows=tuple(rows))
     s = ex.summary(data)
-    assert [x["fa"] for x in s] == ["D=5", "D=3", "D=5"]
-    assert s[0]["mean"] == pytest.approx(0.07) and s[0]["std"] == pytest.approx(0.01)
-    assert s[1]["mean"] == pytest.approx(0.08) and s[1]["best"] == pytest.approx(0.05)
+    assert [x.fa for x in s] == ["D=5", "D=3", "D=5"]
+    assert s[0].mean == pytest.approx(0.07) and s[0].std == pytest.approx(0.01)
+    assert s[1].mean == pytest.approx(0.08) and s[1].best == pytest.approx(0.05)
+    assert s[0].n == 2 and s[2].n == 1
     best = ex.best_settings(data)
-    assert best["LWR"]["fa"] == "D=5"     # lowest mean, though D=3 has the lowest single session
+    assert best["LWR"].fa == "D=5"     # lowest mean, though D=3 has the lowest single session
     sens = ex.sensitivity(data)
     np.testing.assert_allclose(sens["LWR"], [0.07, (0.07 + 0.08) / 2])
     np.testing.assert_allclose(sens["RBFN"], [0.2])
     top = ex.top_sessions(data)
-    assert [r["final_cost"] for r in top["LWR"]] == [0.05, 0.06]
+    assert [r.final_cost for r in top["LWR"]] == [0.05, 0.06]
     assert len(top["RBFN"]) == 1
+    by_size = {(e.approximator, e.D): e for e in ex.best_by_size(data)}
+    assert by_size[("LWR", 3)].best["decay 0.99"].mean == pytest.approx(0.08)
+    assert by_size[("LWR", 5)].optimum == pytest.approx(0.04)
+
+
+def test_the_held_out_rerun_selects_on_the_grid_and_uses_fresh_seeds():
+    # two sizes, two covariance updates; the selection must pick the lowest mean per (D, update)
+    rows = [_row("LWR", D, "offsets", s0, f + 0.001 * r, 0.03, r, covar=c)
+            for D, s0, c, f in ((3, 0.3, "decay", 0.09), (3, 1.0, "decay", 0.07),
+                                (3, 1.0, "pibb", 0.05), (5, 1.0, "pibb", 0.06))
+            for r in range(2)]
+    chosen = ex._selected(rows)
+    keys = {(st.fa, st.covar, st.sigma0) for st in chosen}
+    assert keys == {("D=3", "decay 0.99", 1.0), ("D=3", "eq 24, lr 0.05", 1.0),
+                    ("D=5", "eq 24, lr 0.05", 1.0)}
+    cfg = {"held_out": {"first_seed": 10_000, "repeats": 10, "by_size": ("LWR",)}}
+    small = [dataclasses.replace(r, n_updates=3) for r in rows]
+    held = ex._held_out(cfg, small, progress=False)
+    assert len(held) == 3 and all(len(h.sessions) == 10 for h in held)
+    for h in held:                # the same fresh seeds for every setting: paired draws
+        assert [s.seed for s in h.sessions] == list(range(10_000, 10_010))
+        again = ex.session(h.sessions[4].point(), 10_004)
+        assert again["final_cost"] == h.sessions[4].final_cost      # run with that seed
+        assert {s.repeat for s in h.sessions} == set(range(10))
+        assert (h.setting.fa, h.setting.selector) == (f"D={h.sessions[0].fa['n_basis']:g}",
+                                                     h.sessions[0].selector)
+        iv = h.interval
+        assert iv.n == 10 and iv.low <= h.final_costs.mean() <= iv.high
+    data = ex.PIBBData(settings={}, rows=tuple(small), held_out=held)
+    assert ex.held_out(data, held[0].setting) is held[0]
+    with pytest.raises(ValueError, match="setting"):
+        ex.held_out(data, ex.summary(small)[0])
+    clash = [dataclasses.replace(small[0], seed=10_003), *small[1:]]
+    with pytest.raises(ValueError, match="held_out"):
+        ex._held_out(cfg, clash, progress=False)
 
 
 def test_default_grid_crosses_both_covariance_updates():
@@ -127,6 +168,23 @@ def test_the_learning_rate_reaches_the_session():
     a = ex.session({**base, "learning_rate": None}, 3)
     b = ex.session({**base, "learning_rate": 0.05}, 3)
     assert not np.allclose(a["curve"], b["curve"])
+
+
+def test_the_benchmark_times_the_chapters_full_grid_without_importing_it(monkeypatch):
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks"
+    monkeypatch.syspath_prepend(str(bench))
+    monkeypatch.delitem(sys.modules, "lfdtext.experiments.pibb", raising=False)
+    spec = importlib.util.spec_from_file_location("_bench_pibb", bench / "bench_pibb.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert "lfdtext.experiments.pibb" not in sys.modules     # no chapter module imported
+    assert mod.full_grid() == ex.grid("full")
+    assert mod.session_with_optimum is ex.session.__globals__["session_with_optimum"]
+    assert mod.REFERENCE == {c: round(v, 4) for c, v in ex.REFERENCE_MEDIANS.items()}
 
 
 def test_full_grid_hours_by_hand():
@@ -161,7 +219,7 @@ def _entropy(y):
 def test_tree_features_by_hand():
     rows = _tree_rows()
     names, X = ex.tree_features(rows)
-    assert names == ["D", "slopes", "log10 Sigma0"]       # offsets never varies: dropped
+    assert names == ("D", "slopes", "log10 Sigma0")       # offsets never varies: dropped
     assert X.shape == (len(rows), 3)
     assert X[0].tolist() == [3.0, 0.0, -2.0]
     assert X[2].tolist() == [3.0, 0.0, 0.0] and X[4].tolist() == [3.0, 1.0, -2.0]
@@ -170,12 +228,12 @@ def test_tree_features_by_hand():
 def test_decision_tree_root_is_the_best_information_gain_by_brute_force():
     pytest.importorskip("sklearn")
     rows = _tree_rows()
-    data = ex.PIBBData(settings={"top_fraction": 0.25}, rows=rows)
+    data = ex.PIBBData(settings={"top_fraction": 0.25}, rows=tuple(rows))
     entry = ex.decision_trees(data)["LWR"]
-    X, y = entry["X"], entry["y"]
-    assert y.sum() == 8 and y.tolist() == [int(r["final_cost"] < 0.5) for r in rows]
+    X, y = entry.X, entry.y
+    assert y.sum() == 8 and y.tolist() == [int(r.final_cost < 0.5) for r in rows]
     gains = {}
-    for j, name in enumerate(entry["features"]):
+    for j, name in enumerate(entry.features):
         vals = np.unique(X[:, j])
         for t in (vals[:-1] + vals[1:]) / 2:
             left = X[:, j] <= t
@@ -183,15 +241,15 @@ def test_decision_tree_root_is_the_best_information_gain_by_brute_force():
             gains[(name, t)] = _entropy(y) - h
     (f_best, t_best), _ = max(gains.items(), key=lambda kv: kv[1])
     splits = ex.tree_splits(entry)
-    assert (splits[0]["feature"], splits[0]["threshold"]) == (f_best, pytest.approx(t_best))
-    assert splits[0]["depth"] == 0 and splits[0]["n"] == len(rows)
+    assert (splits[0].feature, splits[0].threshold) == (f_best, pytest.approx(t_best))
+    assert splits[0].depth == 0 and splits[0].n == len(rows)
     # the tree separates the classes with D and Sigma0 only, D as an upper bound
-    assert {sp["feature"] for sp in splits} == {"D", "log10 Sigma0"}
+    assert {sp.feature for sp in splits} == {"D", "log10 Sigma0"}
     for sp in splits:
-        if sp["feature"] == "D":
-            assert sp["good_left"] >= sp["good_right"]
-    assert entry["tree"].score(X, y) == 1.0
-    assert "log10 Sigma0" in entry["text"]
+        if sp.feature == "D":
+            assert sp.good_left >= sp.good_right
+    assert entry.tree.score(X, y) == 1.0
+    assert "log10 Sigma0" in entry.text
 
 
 def test_default_run(result):
@@ -201,30 +259,39 @@ def test_default_run(result):
                                    "sensitivity", "trees"}
     data = result.data
     assert len(data.rows) == len(ex.grid("default"))
-    for r in data.rows:                  # no learning curve below its exact optimum
-        assert np.all(r["curve"] >= r["optimum"] * (1 - 1e-9))
-        assert r["final_cost"] < r["initial_cost"]
+    for r in [*data.rows, *(s for h in data.held_out for s in h.sessions)]:
+        assert np.all(r.curve >= r.optimum * (1 - 1e-9))    # never below its exact optimum
+        assert r.final_cost < r.initial_cost
+    for h in data.held_out:               # fresh seeds: none of the grid's
+        assert not {s.seed for s in h.sessions} & {r.seed for r in data.rows}
+        assert h.setting.sessions[0] in data.rows      # selected among the grid's settings
+    for table in result.tables.values():
+        table.to_markdown(with_caption=True)      # no NaN cell, every row complete
+        assert len(table.columns) <= 7
 
 
 def test_results_against_the_reference_and_the_paper(result):
     data = result.data
     for c, published in ex.REFERENCE_MEDIANS.items():
-        assert np.median(data.reference[c][:, 0]) == pytest.approx(published, rel=0.15)
+        assert published == pytest.approx(np.median(ex.REFERENCE_COSTS[c]))
+        ours = ex.mean_interval(data.reference[c][:, 0])
+        theirs = ex.mean_interval(ex.REFERENCE_COSTS[c])
+        assert ours.low < theirs.high and theirs.low < ours.high   # overlapping intervals
     best = ex.best_settings(data)
-    assert best["LWR"]["mean"] >= best["LWR"]["optimum"]
+    assert best["LWR"].mean >= best["LWR"].optimum
     # the issue's bars, under the reachable convention: LWR D = 5 mean final cost <= 0.05 and
     # D = 10-13 <= 0.10 (best setting of each D, averaged over its repeats)
     by_D = {}
     for s in ex.summary(data):
-        if s["approximator"] == "LWR":
-            D = int(s["fa"].split("=")[1])
-            by_D[D] = min(by_D.get(D, np.inf), s["mean"])
-            assert s["mean"] >= s["optimum"]
+        if s.approximator == "LWR":
+            D = int(s.fa.split("=")[1])
+            by_D[D] = min(by_D.get(D, np.inf), s.mean)
+            assert s.mean >= s.optimum
     assert by_D[5] <= 0.05
     assert by_D[10] <= 0.10 and by_D[13] <= 0.10
     # the literal convention makes Table 3's costs unreachable
-    assert min(o["literal"] for o in data.optima) > 0.3
-    assert min(o["per-step"] for o in data.optima) < ex.PUBLISHED_BEST["LWR"]
+    assert min(o.literal for o in data.optima) > 0.3
+    assert min(o.per_step for o in data.optima) < ex.PUBLISHED_BEST["LWR"]
     table = result.tables["best"]
     assert table.column("paper (Table 3)")[:4] == [0.0416, 0.0460, 0.0413, 0.0448]
 
@@ -233,15 +300,18 @@ def test_eq_24_collapses_and_the_decay_does_not(result):
     col = result.data.collapse
     pibb = col[("pibb", 1.0)]
     decay = col[("decay", 1.0)]
-    assert np.median(pibb["exploration"][:, -1]) < 1e-6
+    assert np.median(pibb.exploration[:, -1]) < 1e-6
     # the decay is geometric: exploration 0.99**U of its start, exactly
-    U = decay["exploration"].shape[1] - 1
-    np.testing.assert_allclose(decay["exploration"][:, -1], 0.99 ** U, rtol=1e-9)
-    assert np.median(decay["costs"][:, -1]) < 0.1 * np.median(pibb["costs"][:, -1])
+    U = decay.exploration.shape[1] - 1
+    np.testing.assert_allclose(decay.exploration[:, -1], 0.99 ** U, rtol=1e-9)
+    assert np.median(decay.costs[:, -1]) < 0.1 * np.median(pibb.costs[:, -1])
     # eq 24 filtered by a learning rate neither collapses within the run nor stops early
     filt = col[("pibb-filtered", 1.0)]
-    assert np.median(filt["exploration"][:, -1]) > 1e3 * np.median(pibb["exploration"][:, -1])
-    assert np.median(filt["costs"][:, -1]) < np.median(decay["costs"][:, -1])
+    assert np.median(filt.exploration[:, -1]) > 1e3 * np.median(pibb.exploration[:, -1])
+    assert np.median(filt.costs[:, -1]) < np.median(decay.costs[:, -1])
+    # the paper's small Sigma0 are run too, each arm from the same 10 seeds
+    assert {s0 for _, s0 in col} == {1e-4, 1e-3, 1e-2, 1.0}
+    assert all(run.costs.shape[0] == 10 for run in col.values())
 
 
 # ------------------------------------------------------------------- command line

@@ -94,10 +94,8 @@ def test_mse_stats_and_best_q_by_hand():
     assert (mean, med, ndiv) == (2.0, 3.0, 1) and sd == pytest.approx(np.sqrt(2.0))
     assert qt.mse_stats(m[1]) == (2.0, 0.0, 2.0, 0)
 
-    class Ev:   # the two fields best_q reads
-        Q = [4, 8, 12]
-        mse = {"GMR": m}
-    assert qt.best_q(Ev, "GMR") == 1      # no divergence beats a lower mean of survivors
+    assert qt.choose_q(m, [4, 8, 12]) == 8      # no divergence beats a lower mean of survivors
+    assert qt.choose_q(m[[0, 2]], [4, 12]) == 4  # then the fewest diverged
 
 
 def test_student_t_pvalue_against_the_formula():
@@ -153,12 +151,16 @@ def test_arm_reach_is_the_urdf_chain_plus_the_pen():
     assert qt.arm_reach(iiwa(pen_length=0.2)) == pytest.approx(1.261 - 0.36 + 0.2, abs=1e-9)
 
 
+#: The tiny scale of the tests: two sizes one-shot, one multi-shot, two validation seeds.
+TINY = {"Q": [2, 3], "Q_multi": [3], "n_seeds": 2, "n_seeds_multi": 3, "n_validation": 2,
+        "n_sweep": 2, "noise": 0.01}
+
+
 @pytest.fixture(scope="module")
 def tiny():
     """The experiment at a tiny scale (one model size, two seeds), run once."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setitem(qt.SETTINGS, "default", {"Q": [3], "Q_multi": [3], "n_seeds": 2, "n_seeds_multi": 3,
-                                            "noise": 0.01})
+        mp.setitem(qt.SETTINGS, "default", TINY)
         import warnings
 
         with warnings.catch_warnings():
@@ -175,20 +177,44 @@ def test_tiny_hold_start_baseline_by_hand(tiny):
         by_hand = np.mean((r.starts[:, None, :] - r.ref[None, :, :]) ** 2)
         assert r.hold == pytest.approx(by_hand, rel=1e-12), (name, setting)
         unit = (r.starts - r.ref[0]) / 0.01
-        sweep = [np.mean(((r.ref[0] + a * unit)[:, None, :] - r.ref[None]) ** 2) for a in qt.NOISE_SWEEP]
+        sweep = [np.mean(((r.ref[0] + a * unit[:2])[:, None, :] - r.ref[None]) ** 2)
+                 for a in qt.NOISE_SWEEP]                   # the n_sweep = 2 seeds swept
         np.testing.assert_allclose(r.hold_sweep, sweep, rtol=1e-9)
         assert r.hold_sweep[0] == pytest.approx(np.mean((r.ref[0] - r.ref) ** 2), rel=1e-12)
+
+
+def test_tiny_q_is_chosen_on_the_validation_seeds_only(tiny, monkeypatch):
+    monkeypatch.setitem(qt.SETTINGS, "default", TINY)
+    for (name, setting), r in tiny.evals.items():
+        assert r.Q == ((2, 3) if setting == "one-shot" else (3,))
+        for kind in qt.KINDS:
+            v = r.validation_mse[kind]
+            assert v.shape == (len(r.Q), 2)
+            assert r.best[kind] == qt.choose_q(v, r.Q)      # the rule, on validation runs
+    # the validation runs: their own seeds and start draws, none shared with the reported runs
+    val = qt.validation_grid("default")
+    assert {p["repeat"] for p in val} == {qt.VALIDATION_SEED0, qt.VALIDATION_SEED0 + 1}
+    best = {k: r.best for k, r in tiny.evals.items()}
+    reported = qt.grid("default", best)
+    assert {p["repeat"] for p in reported} <= {0, 1, 2}
+    assert not {tuple(p["unit"]) for p in val} & {tuple(p["unit"]) for p in reported}
+    for p in reported:      # each reported point runs the kinds that chose its Q
+        assert p["kinds"] == [k for k in qt.KINDS if best[(p["name"], p["setting"])][k] == p["Q"]]
 
 
 def test_tiny_scores_are_the_scores_of_the_stored_paths(tiny):
     for r in tiny.evals.values():
         for kind in qt.KINDS:
-            for seed in range(r.mse[kind].shape[1]):
-                path = r.paths[(kind, 3, seed)]
-                if r.diverged[kind][0, seed]:
-                    assert r.mse[kind][0, seed] == np.inf
+            assert r.sweep[kind].shape == (len(qt.NOISE_SWEEP), 2)          # n_sweep seeds
+            np.testing.assert_array_equal(r.sweep[kind][qt.NOISE_SWEEP.index(0.01)],
+                                          r.mse[kind][:2])       # a = 0.01: the run itself
+            for seed in range(r.mse[kind].size):
+                path = r.paths[(kind, seed)]
+                if r.diverged[kind][seed]:
+                    assert r.mse[kind][seed] == np.inf
                     continue
-                assert r.mse_time[kind][0, seed] == pytest.approx(np.mean((path - r.ref) ** 2), rel=1e-12)
+                assert r.mse_time[kind][seed] == pytest.approx(np.mean((path - r.ref) ** 2), rel=1e-12)
+                assert r.mse[kind][seed] == pytest.approx(qt._mse_aligned(path, r.ref), rel=1e-12)
         # velocities: forward differences of the training demonstrations
         v = np.diff(r.train[0], axis=0) / r.task.dt
         np.testing.assert_allclose(r.V[:len(v)], v, rtol=1e-12)
@@ -196,26 +222,54 @@ def test_tiny_scores_are_the_scores_of_the_stored_paths(tiny):
 
 def test_tiny_tables_print_the_computed_numbers(tiny, tmp_path):
     t = qt.tables(tiny)
-    assert set(t) == {"table2", "per_q", "table4", "table3", "noise"}
+    assert set(t) == {"table2", "guards", "published", "paired", "table4", "table3",
+                      "table3_published", "per_q", "noise"}
     t2 = t["table2"]
-    assert t2.column("task") == ["figure8", "figure8", "letter", "letter", "figure8-human"]
-    for row, r in zip(t2.rows, tiny.evals.values()):
-        # numbers, not text, in columns of their own
-        assert row[t2.columns.index("hold start (baseline)")] == r.hold
-        assert row[t2.columns.index("LGP")] == r.lgpr
-        m = r.mse["GMR"][0]                       # one Q: the best
-        finite = m[np.isfinite(m)]
-        assert row[t2.columns.index("GMR best Q")] == 3
-        assert row[t2.columns.index("GMR diverged")] == m.size - finite.size
-        if finite.size:
-            assert row[t2.columns.index("GMR mean")] == pytest.approx(np.mean(finite), rel=1e-12)
-    pub = t2.column("published GMR (NAO L8)")
-    assert pub[0] == 3.7e-4 and pub[2] is None                # published, cited; none for letters
-    shown = t2.to_markdown()
-    assert "| 0.00037 | 0.00024 | 6.9e-05 |" in shown and "| — | — | — |" in shown
+    keys = list(tiny.evals)
+    assert [k[0] for k in keys] == ["figure8", "figure8", "letter", "letter", "figure8-human"]
+    rows = iter(t2.rows)
+    for key, r in tiny.evals.items():
+        for kind in (*qt.KINDS, "LGP"):
+            row = next(rows)
+            assert (row[0], row[1], row[2]) == (*key, kind)
+            if kind == "LGP":   # a diverged LGP reproduction is a dash, never an infinite cell
+                assert row[4] == (r.lgpr if np.isfinite(r.lgpr) else None)
+                continue
+            m = r.mse[kind]
+            finite = m[np.isfinite(m)]
+            assert row[3] == r.best[kind]
+            if finite.size:
+                assert row[4] == pytest.approx(np.mean(finite), rel=1e-12)
+            else:
+                assert row[4] is None
+            assert row[5] is None and row[6] is None      # fewer than 10 runs: no interval
+    g = t["guards"]
+    for row in g.rows:
+        r = tiny.evals[(row[0], row[1])]
+        m = r.mse[row[2]]
+        median = np.median(m)
+        assert row[3] == (median if np.isfinite(median) else None)
+        assert row[4] == int(np.sum(~np.isfinite(m))) and row[6] == r.hold
+    pub = t["published"]
+    assert pub.column("published")[:3] == [3.7e-4, 2.4e-4, 6.9e-5]     # Table II, cited
+    shown = pub.to_markdown()
+    assert "| 0.00037 |" in shown and "$6.9 \\times 10^{-5}$" in shown
+    for table in t.values():        # numbers only, at most seven columns, every one shows
+        cells = [v for row in table.rows for v in row]
+        assert not any(isinstance(v, float) and not np.isfinite(v) for v in cells)
+        assert len(table.columns) <= 7 and table.name.startswith("tbl-qgmr_experiments-")
+        texts = {v for v in cells if isinstance(v, str)}      # names only, no formatted numbers
+        assert texts <= {"figure8", "figure8-human", "letter", "one-shot", "multi-shot",
+                         "LGP", "LGPR", *qt.KINDS}, texts
+        table.to_markdown()
     for row, r in zip(t["table4"].rows, tiny.evals.values()):
-        p = qt.student_t_pvalue(r.mse["GMR"][0], r.mse["QGMR"][0])
-        np.testing.assert_equal(row[3], p)
+        p = qt.student_t_pvalue(r.mse["GMR"], r.mse["QGMR"])
+        assert row[2] == (p if np.isfinite(p) else None)
+    pq = t["per_q"]
+    for row in pq.rows:
+        r = tiny.evals[(row[0], row[1])]
+        m = r.validation_mse[row[3]][r.Q.index(row[2])]
+        assert row[5] == int(np.sum(~np.isfinite(m)))
     # the CSV keeps every digit: read back, the numbers are the table's
     import csv
     t2.to_csv(tmp_path / "table2.csv")
@@ -223,17 +277,35 @@ def test_tiny_tables_print_the_computed_numbers(tiny, tmp_path):
         back = list(csv.reader(fh))
     assert back[0] == t2.columns
     for got, row in zip(back[1:], t2.rows):
-        assert float(got[2]) == row[2] and int(got[5]) == row[5] and got[-1] in ("", repr(row[-1]))
+        assert got[4] == ("" if row[4] is None else repr(row[4]))
     assert set(tiny.phi) == set(tiny.evals)
     for v in tiny.phi.values():
         assert np.all(v.gap[np.isfinite(v.gap)] >= 0)
         assert all(np.all((0 <= tv) & (tv <= 1 + 1e-12)) for tv in v.tv.values())
 
 
+def test_paired_table_against_scipy():
+    """The QGMR - GMR column over 12 constructed runs, against scipy's paired t interval."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(2)
+    a, b = rng.uniform(1, 2, 12), rng.uniform(1, 2, 12)
+    a[3] = np.inf                                           # dropped: 11 runs finite for both
+    r = SimpleNamespace(mse={"QGMR": a, "GMR": b})
+    row = qt._paired_table({("x", "one-shot"): r}).rows[0]
+    d = (a - b)[np.isfinite(a)]
+    half = stats.t.ppf(0.975, d.size - 1) * stats.sem(d)
+    assert row[2] == pytest.approx(d.mean(), rel=1e-12)
+    assert (row[3], row[4]) == (pytest.approx(d.mean() - half), pytest.approx(d.mean() + half))
+    assert row[5] == int(np.sum(d < 0)) and row[6] == 11
+    a[:2] = np.inf                                          # 9 runs: no interval
+    assert qt._paired_table({("x", "one-shot"): r}).rows[0][2:] == [None] * 4 + [9]
+
+
 def test_tiny_seeds_per_setting_and_the_lgp_row(tiny):
     for (name, setting), r in tiny.evals.items():
-        assert r.mse["GMR"].shape == (1, 2 if setting == "one-shot" else 3)
-        path = r.paths[("LGPR", 0, 0)]
+        assert r.mse["GMR"].shape == (2 if setting == "one-shot" else 3,)
+        path = r.paths[("LGPR", 0)]
         expected = np.inf if np.isnan(path).any() else qt._mse_aligned(path, r.ref)
         assert r.lgpr == expected
         assert r.lgpr_model.get_params()["w_gen"] == qt.LGPR_PARAMS["w_gen"]
@@ -246,32 +318,30 @@ def test_tiny_seeds_per_setting_and_the_lgp_row(tiny):
 def test_tiny_table3_by_hand(tiny):
     from lfdtext.align import dtw_align
     t3 = qt.tables(tiny)["table3"]
-    assert [(row[0], row[1]) for row in t3.rows] == list(qt.FIGURE8_KEYS)
-    for row, key in zip(t3.rows, qt.FIGURE8_KEYS):
-        r = tiny.evals[key]
-        m = r.mse["GMR"][0]                       # one Q: the best
+    assert [(row[0], row[1], row[2]) for row in t3.rows] == [
+        (*key, kind) for key in qt.FIGURE8_KEYS for kind in ("GMR", "QGMR")]
+    for row in t3.rows:
+        r = tiny.evals[(row[0], row[1])]
+        m = r.mse[row[2]]
         order = np.argsort(np.where(np.isfinite(m), m, np.inf))
         seed = int(order[len(m) // 2])
-        assert row[2] == m[seed]
-        path = r.paths[("GMR", 3, seed)]
+        assert row[3] == (m[seed] if np.isfinite(m[seed]) else None)   # a dash if diverged
+        path = r.paths[(row[2], seed)]
         if np.isfinite(path).all():
             ref_tip = r.task.fk(r.ref)
             tip = dtw_align(ref_tip, [r.task.fk(path)])[0]
             ee = np.mean(np.sum((100 * (tip - ref_tip)) ** 2, axis=1))
-            assert row[3] == pytest.approx(ee, rel=1e-9)
-            lever = row[t3.columns.index("lever arm GMR (cm)")]
-            assert lever == pytest.approx(np.sqrt(ee / m[seed]), rel=1e-9)
-            pct = row[t3.columns.index("RMS end-effector error GMR (% of reach)")]
-            assert pct == pytest.approx(100 * np.sqrt(ee) / tiny.reach_cm, rel=1e-9)
+            assert row[4] == pytest.approx(ee, rel=1e-9)
+            assert row[5] == pytest.approx(np.sqrt(ee / m[seed]), rel=1e-9)
+            assert row[6] == pytest.approx(100 * np.sqrt(ee) / tiny.reach_cm, rel=1e-9)
     # the published columns from the paper's Table III: lever arm sqrt(0.0206 / 3.5e-4) cm
-    lever_g = t3.column("published lever arm GMR (cm)")
-    lever_q = t3.column("published lever arm QGMR (cm)")
-    assert lever_g[0] == pytest.approx(np.sqrt(0.0206 / 3.5e-4))
-    assert lever_q[1] == pytest.approx(np.sqrt(0.0571 / 0.0035))
-    shown = t3.to_markdown()
-    assert "| 7.7 | 7.3 |" in shown and "| 7 | 4 |" in shown
-    assert t3.column("published RMS end-effector error GMR (% of NAO reach)")[0] == pytest.approx(
-        100 * np.sqrt(0.0206) / 21.87)
+    tp = qt.tables(tiny)["table3_published"]
+    lever = tp.column("lever")
+    assert lever[0] == pytest.approx(np.sqrt(0.0206 / 3.5e-4))
+    assert lever[3] == pytest.approx(np.sqrt(0.0571 / 0.0035))
+    shown = tp.to_markdown()
+    assert "| 7.7 |" in shown and "| 4 |" in shown
+    assert tp.column("reach")[0] == pytest.approx(100 * np.sqrt(0.0206) / 21.87)
 
 
 # ------------------------------------------------------------------ the sweep runner
@@ -299,7 +369,8 @@ def test_grid_gives_the_same_tables_on_one_and_two_workers_and_when_resumed(monk
     """A reduced grid through lfdtext.sweep.run_grid: one worker, two joblib workers, and a
     run interrupted after three pieces then resumed from its session files, all alike."""
     monkeypatch.setitem(qt.SETTINGS, "default", {"Q": [2], "Q_multi": [2], "n_seeds": 1,
-                                                  "n_seeds_multi": 1, "noise": 0.01})
+                                                  "n_seeds_multi": 1, "n_validation": 1,
+                                                  "n_sweep": 1, "noise": 0.01})
     monkeypatch.setattr(qt, "LGPR", _MeanVelocity)   # the LGP baseline runs outside the grid
     one = _grid_tables()
     assert repr(_grid_tables(n_jobs=2)) == repr(one)
@@ -317,6 +388,7 @@ def test_grid_gives_the_same_tables_on_one_and_two_workers_and_when_resumed(monk
     assert len(list(tmp_path.glob("*/*.npz"))) == 3
     monkeypatch.setattr(qt, "session", lambda p, s: calls.append(p) or real(p, s))
     resumed = _grid_tables(cache_dir=tmp_path)
-    n = len(qt.grid("default"))
+    best = {key: {k: 2 for k in qt.KINDS} for key in qt._scale_tasks("default")}
+    n = len(qt.validation_grid("default")) + len(qt.grid("default", best))
     assert len(calls) == n and len(list(tmp_path.glob("*/*.npz"))) == n   # only the rest ran
     assert repr(resumed) == repr(one)

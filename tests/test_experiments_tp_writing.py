@@ -14,11 +14,14 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
+from lfdtext.align import resample_arclength
+from lfdtext.datasets import POEM_GENERATED, POEM_TAUGHT, load_hanzi_medians
 from lfdtext.experiments import registry
 from lfdtext.experiments import tp_writing as ex
 from lfdtext.robot import WritingPad
 from lfdtext.tpgmm import TPGMR
 from lfdtext.writing import character_distance
+from lfdtext.writing.strokes import classify_stroke
 from lfdtext.writing.tp_strokes import (TPStrokeLibrary, compose_character_tp, fit_stroke_model,
                                         pad_frame, stroke_directions, stroke_frames)
 
@@ -146,10 +149,77 @@ def test_bad_scale():
 
 def test_tables(result):
     t = result.tables
-    assert set(t) == {"stroke_models", "distances", "frames", "pad_errors"}
-    assert len(t["distances"].rows) == 12                  # 10 characters, 台 from parts, mean
-    assert len(t["pad_errors"].rows) == ex.SETTINGS["default"]["n_taught"] + len(ex.NEW_POSES)
+    assert set(t) == {"stroke_models", "writers", "distances", "distances_max", "frames",
+                      "pad_poses", "pad_errors"}
+    assert len(t["distances"].rows) == 11                  # 10 characters and the mean
+    n_poses = ex.SETTINGS["default"].n_taught + len(ex.NEW_POSES)
+    assert len(t["pad_errors"].rows) == len(t["pad_poses"].rows) == n_poses
+    assert all(len(table.columns) <= 7 for table in t.values())
+    for table in t.values():
+        table.to_markdown()                                # no NaN cell anywhere
     assert set(result.figures) == {"strokes", "relevance", "characters", "pads"}
+
+
+def test_frame_variant_chosen_on_validation_characters(result):
+    """The chosen variant is the one with the lowest mean distance on characters that
+    are neither of the poem's halves."""
+    data = result.data
+    assert not set(data.validation_chars) & set(POEM_TAUGHT + POEM_GENERATED)
+    assert len(data.validation_chars) == ex.SETTINGS["default"].n_validation
+    means = {(v.orientation, v.scaling): v.validation.mean() for v in data.variants}
+    assert data.chosen == min(means, key=means.get)
+    assert data.tp_library is data.variant(*data.chosen).library
+
+
+def test_writer_without_directions_ignores_the_target_directions(result):
+    """The 'taught turns' writer sees only each median's type and ends: medians bent
+    differently between the same ends (same types) give the same strokes, while the
+    writer given the target's directions changes its strokes."""
+    lib = result.data.tp_library
+    medians = load_hanzi_medians("十")
+    bent = []
+    for m in medians:
+        b = resample_arclength(m, 40)
+        b[1:-1] += np.array([0.0, 25.0]) * np.sin(np.linspace(0, np.pi, 40))[1:-1, None]
+        bent.append(b)
+    assert [classify_stroke(m) for m in medians] == [classify_stroke(m) for m in bent]
+    g0 = ex.compose_character_tp_ends("十", lib, medians)
+    g1 = ex.compose_character_tp_ends("十", lib, bent)
+    for a, b in zip(g0.strokes, g1.strokes):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    d0 = compose_character_tp("十", lib, medians).strokes
+    d1 = compose_character_tp("十", lib, bent).strokes
+    assert max(np.abs(a - b).max() for a, b in zip(d0, d1)) > 1.0
+    with pytest.raises(TypeError, match="library"):
+        ex.compose_character_tp_ends("十", object())
+
+
+def test_corner_turns_against_a_drawn_right_angle():
+    """A right-angled polyline written exactly turns by 90 degrees at its corner; written
+    as the straight chord, by 0 (angles from an independent formula: atan2 of the legs)."""
+    corner = np.array([[0.0, 0.0], [300.0, 0.0], [300.0, -300.0]])
+    path = np.vstack([np.linspace(corner[0], corner[1], 50),
+                      np.linspace(corner[1], corner[2], 50)[1:]])
+    legs = np.diff(corner, axis=0)
+    truth = abs(np.degrees(np.arctan2(legs[1, 1], legs[1, 0])
+                           - np.arctan2(legs[0, 1], legs[0, 0])))
+    from lfdtext.writing.composition import GeneratedCharacter
+    exact = GeneratedCharacter("x", [path], ["h"], [path], "types")
+    chord = GeneratedCharacter("x", [np.linspace(path[0], path[-1], 99)], ["h"], [path],
+                               "types")
+    np.testing.assert_allclose(ex.corner_turns([exact]), [[truth, truth]], atol=1.0)
+    turns = ex.corner_turns([chord])
+    assert turns.shape == (1, 2) and abs(turns[0, 0] - truth) < 1.0 and turns[0, 1] < 1.0
+
+
+def test_pad_draws_are_independent(result):
+    """Ten teaching draws of the pad experiment with different seeds; draw 0 is the one
+    kept whole."""
+    draws = result.data.draws
+    assert draws.seeds == tuple(range(10))
+    key = (ex.PAD_MODELS[1], "moved")
+    assert draws.rms[key].shape == (10,) and np.unique(draws.rms[key]).size == 10
+    assert draws.rms[key][0] == result.data.pad_errors[key][0]
 
 
 def test_tp_strokes_close_to_reference(result):
@@ -175,8 +245,9 @@ def test_pad_frame_reproduction_moves_rigidly_with_the_pad(result):
 
 
 def test_base_frame_hurts_far_outside(result):
-    e = result.data.pad_errors
-    assert e[ex.PAD_MODELS[1], "far outside"][0] > 2 * e[ex.PAD_MODELS[0], "far outside"][0]
+    r = result.data.draws.rms
+    far = r[ex.PAD_MODELS[1], "far outside"] - r[ex.PAD_MODELS[0], "far outside"]
+    assert np.all(far > 0) and far.mean() > 0.2                  # mm, in every draw
     assert not result.data.inside["far outside"] and result.data.inside["moved"]
 
 
@@ -299,8 +370,8 @@ def test_tp_library_load_refuses_damaged_files(tmp_path):
     with pytest.raises(ValueError, match="model of 'vertical' is damaged"):
         TPStrokeLibrary.load(damaged("cov", arrays=bad_cov))
     bad_idx = dict(arrays)
-    bad_idx["horizontal.in_idx"] = np.array([0, 1, 2])
-    with pytest.raises(ValueError, match="in_idx"):
+    bad_idx["horizontal.in_dims"] = np.array([0, 1, 2])
+    with pytest.raises(ValueError, match="in_dims"):
         TPStrokeLibrary.load(damaged("idx", arrays=bad_idx))
     with pytest.raises(ValueError, match="cannot read"):
         TPStrokeLibrary.load(tmp_path / "nothing-here.npz")

@@ -118,7 +118,7 @@ def test_teaching_and_quality_tables(result):
     import statistics
 
     from lfdtext.datasets import load_hanzi_medians
-    from lfdtext.experiments.writing import LIBRARY_VARIANTS
+    from lfdtext.experiments.writing import BASELINE, LIBRARY_VARIANTS, QUALITY_WRITERS
     from lfdtext.writing import compose_character
 
     d = result.data
@@ -129,13 +129,20 @@ def test_teaching_and_quality_tables(result):
     assert [r[0] for r in result.tables["teaching_set"].rows] == list(td.teaching_set.added)
     libs = {"poem": d.library, "extended": td.library}
     rows = {r[0]: r for r in result.tables["quality"].rows}
-    assert list(rows) == list(LIBRARY_VARIANTS)
+    assert list(rows) == list(QUALITY_WRITERS) == [q.writer for q in td.quality]
+    chapter = ("distances", "teaching_set", "kind_coverage", "quality", "quality_mean", "worst")
+    assert all(len(result.tables[k].columns) <= 7 for k in chapter)
+    for name in QUALITY_WRITERS:
+        m, w = td.mean[name], td.worst[name]
+        q = td.quality_of(name)
+        assert rows[name][1] == q.mean_median == pytest.approx(statistics.median(m.tolist()))
+        assert rows[name][2] == q.worst_median == pytest.approx(statistics.median(w.tolist()))
+        assert rows[name][5] == pytest.approx(100.0 * sum(v <= 5.0 for v in w) / len(w))
+        assert rows[name][6] == pytest.approx(100.0 * sum(v <= 10.0 for v in w) / len(w))
+    with pytest.raises(KeyError, match="no writer"):
+        td.quality_of("nobody")
     for name, (which, compound) in LIBRARY_VARIANTS.items():
         m, w = td.mean[name], td.worst[name]
-        assert rows[name][1] == pytest.approx(statistics.median(m.tolist()))
-        assert rows[name][4] == pytest.approx(statistics.median(w.tolist()))
-        assert rows[name][7] == pytest.approx(100.0 * sum(v <= 5.0 for v in w) / len(w))
-        assert rows[name][8] == pytest.approx(100.0 * sum(v <= 10.0 for v in w) / len(w))
         # three characters written again from the dataset loader's medians
         for i in (0, len(td.chars) // 2, len(td.chars) - 1):
             c = td.chars[i]
@@ -151,6 +158,39 @@ def test_teaching_and_quality_tables(result):
     assert sum(r[2] for r in cov.values()) == len(td.teaching_set.elements)
     assert all(r[4] == r[2] for r in cov.values())          # the extended set covers every context
     assert {"quality", "worst"} <= set(result.figures)
+    for table in result.tables.values():
+        if table.name.startswith("tbl-write-"):
+            table.to_markdown()                    # the chapter's tables hold no NaN
+    # the baseline from the dataset loader's medians, character by character
+    from lfdtext.experiments.writing import skeleton_character
+    c = td.chars[0]
+    g = skeleton_character(c, load_hanzi_medians(c))
+    assert (td.mean[BASELINE][0], td.worst[BASELINE][0]) == pytest.approx(character_distance(g))
+
+
+def test_corner_skeleton_against_drawn_shapes():
+    """Two straight legs meeting at a right angle give the two legs themselves; a circular
+    arc (no corner) gives a half sine whose largest offset from the chord is the arc's
+    sagitta (an independent formula: r (1 - cos(a / 2)) for an arc of angle a)."""
+    from lfdtext.experiments.writing import corner_skeleton
+
+    legs = np.vstack([np.linspace([0.0, 0.0], [400.0, 0.0], 60),
+                      np.linspace([400.0, 0.0], [400.0, -400.0], 60)[1:]])
+    sk = corner_skeleton(legs)
+    corner = np.argmin(np.linalg.norm(sk - [400.0, 0.0], axis=1))
+    assert np.linalg.norm(sk[corner] - [400.0, 0.0]) < 1.0
+    assert np.abs(sk[:corner + 1, 1]).max() < 1.0 and np.abs(sk[corner:, 0] - 400.0).max() < 1.0
+    r, a = 500.0, np.deg2rad(60.0)
+    t = np.linspace(-a / 2, a / 2, 80)
+    arc = np.column_stack([r * np.sin(t), r * np.cos(t)])[::-1]   # written right to left
+    sk = corner_skeleton(arc)
+    chord = arc[-1] - arc[0]
+    rel = sk - arc[0]
+    off = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0]) / np.linalg.norm(chord)
+    assert off.max() == pytest.approx(r * (1 - np.cos(a / 2)), rel=0.02)
+    np.testing.assert_allclose(sk[[0, -1]], arc[[0, -1]])
+    with pytest.raises(ValueError, match="n must"):
+        corner_skeleton(arc, n=1)
 
 
 def test_run_without_teaching_keeps_the_other_chapters_fast():

@@ -105,7 +105,7 @@ SPECS: dict[str, Spec] = {
                   lambda e, X, A, b: e.fit(X, A, b),
                   {"X": TP_X[:1], "A": TP_A[:1], "b": TP_B[:1]},
                   lambda e, X, A, b: e.predict_proba(X, A, b)),
-    "TPGMR": Spec(lambda: TPGMR(2, [0], random_state=0), {"X": TP_X, "A": TP_A, "b": TP_B},
+    "TPGMR": Spec(lambda: TPGMR(2, in_dims=[0], random_state=0), {"X": TP_X, "A": TP_A, "b": TP_B},
                   lambda e, X, A, b: e.fit(X, A, b),
                   {"x_in": X1, "A": TP_A[0], "b": TP_B[0]},
                   lambda e, x, A, b: e.predict(x, A, b, return_cov=True)),

@@ -14,10 +14,7 @@ MAX_LINES = 80
 
 #: Functions still being split, by (path under lfdtext/, name), with the reason.
 #: An entry that is no longer too long must be removed (see the last test).
-ALLOWED = {
-    ("gp/multitask.py", "fit"): "being split into stage functions",
-    ("approximators/_lwpr.py", "_update_fields"): "being split into stage functions",
-}
+ALLOWED: dict[tuple[str, str], str] = {}
 
 
 def _docstring_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:

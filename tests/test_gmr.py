@@ -157,8 +157,8 @@ def test_shapes_for_1d_and_2d_data():
     assert m1.predict_one(0.3).shape == (1,)
     assert m1.responsibilities(x).shape == (100, 3)
     assert (m1.n_features_in_, m1.n_outputs_) == (1, 1)
-    np.testing.assert_array_equal(m1.in_idx_, [0])
-    np.testing.assert_array_equal(m1.out_idx_, [1])
+    np.testing.assert_array_equal(m1.in_dims_, [0])
+    np.testing.assert_array_equal(m1.out_dims_, [1])
 
 
 def test_far_away_inputs_never_nan():
@@ -320,9 +320,9 @@ def test_bad_inputs():
     with pytest.raises(ValueError, match="x"):
         model.predict_one([np.nan, 1.0])
     g = GMM.from_parameters(*random_gmm_params(2, 3, seed=0))
-    with pytest.raises(ValueError, match="in_idx and out_idx"):
+    with pytest.raises(ValueError, match="in_dims and out_dims"):
         GMR.from_gmm(g, [0, 1], [1, 2])
-    with pytest.raises(ValueError, match="out_idx"):
+    with pytest.raises(ValueError, match="out_dims"):
         GMR.from_gmm(g, [0], [3])
     with pytest.raises(ValueError, match="cov_type"):
         GMR.from_gmm(g, [0], [1], cov_type="full")

@@ -92,7 +92,7 @@ def test_gpr_optimised_likelihood_no_worse_than_sklearn():
     X, Y = _data(n=50, seed=3)
     y = Y[:, 0]
     b = (1e-5, 1e5)
-    ours = GPR(length_scale=1.0, signal_variance=1.0, noise_variance=1.0, n_restarts=3,
+    ours = GPR(length_scale=1.0, signal_variance=1.0, noise_variance=1.0, n_init=4,
                normalize=False, length_scale_bounds=b, signal_variance_bounds=b,
                noise_variance_bounds=b, random_state=0).fit(X, y)
     ref = GaussianProcessRegressor(
@@ -123,7 +123,7 @@ def test_gpr_restarts_do_as_well_as_sklearn_restarts():
               + WhiteKernel(1e-5, (1e-5, 1e1)))
     ours, ref = [], []
     for seed in range(10):
-        m = GPR(length_scale=[1.0, 1.0], signal_variance=1.0, noise_variance=1e-5, n_restarts=4,
+        m = GPR(length_scale=[1.0, 1.0], signal_variance=1.0, noise_variance=1e-5, n_init=5,
                 normalize=False, length_scale_bounds=(1e-4, 1e2),
                 signal_variance_bounds=(1e-2, 1e2), noise_variance_bounds=(1e-5, 1e1),
                 random_state=seed).fit(X, y)
@@ -142,8 +142,8 @@ def test_gpr_restart_starts_are_drawn_inside_the_bounds():
     from lfdtext.gp._common import _restart_starts
     lo, hi = np.log([1e-2, 1e-3, 1e-6]), np.log([1e3, 1e3, 10.0])
     theta0 = np.zeros(3)
-    starts = _restart_starts(theta0, lo, hi, 2000, np.random.default_rng(0))
-    assert starts[0] is theta0
+    starts = _restart_starts(theta0, lo, hi, 2001, np.random.default_rng(0))
+    assert len(starts) == 2001 and starts[0] is theta0
     S = np.array(starts[1:])
     assert np.all(S >= lo) and np.all(S <= hi)
     # uniform in log space: mean and spread of a uniform on [lo, hi]
@@ -151,7 +151,7 @@ def test_gpr_restart_starts_are_drawn_inside_the_bounds():
     np.testing.assert_allclose(S.std(0), (hi - lo) / np.sqrt(12), rtol=0.05)
     # unbounded coordinates keep the start
     lo2, hi2 = np.array([-1.0, -np.inf]), np.array([1.0, np.inf])
-    S2 = np.array(_restart_starts(np.array([0.0, 0.7]), lo2, hi2, 5, np.random.default_rng(1)))
+    S2 = np.array(_restart_starts(np.array([0.0, 0.7]), lo2, hi2, 6, np.random.default_rng(1)))
     np.testing.assert_array_equal(S2[:, 1], 0.7)
     assert len(set(S2[:, 0])) == 6
 
@@ -169,7 +169,7 @@ def test_gpr_reaches_sklearn_likelihood_on_sarcos_from_the_same_start(joint):
     X, y = X[idx], Y[idx, joint]
     Xs = (X - X.mean(0)) / X.std(0)
     b = (1e-5, 1e5)
-    ours = GPR(length_scale=1.0, signal_variance=1.0, noise_variance=0.1, n_restarts=0,
+    ours = GPR(length_scale=1.0, signal_variance=1.0, noise_variance=0.1, n_init=1,
                length_scale_bounds=b, signal_variance_bounds=b, noise_variance_bounds=b,
                random_state=0).fit(X, y)
     ref = GaussianProcessRegressor(
@@ -184,8 +184,8 @@ def test_gpr_reaches_sklearn_likelihood_on_sarcos_from_the_same_start(joint):
 
 def test_gpr_two_dimensional_target_is_independent_fits():
     X, Y = _data(n=30, seed=4)
-    both = GPR(n_restarts=0, random_state=0).fit(X, Y[:, :2])
-    one = GPR(n_restarts=0, random_state=0).fit(X, Y[:, 1])
+    both = GPR(n_init=1, random_state=0).fit(X, Y[:, :2])
+    one = GPR(n_init=1, random_state=0).fit(X, Y[:, 1])
     assert both.predict(X).shape == (30, 2)
     np.testing.assert_allclose(both.predict(X[:5])[:, 1], one.predict(X[:5]), atol=1e-10)
     np.testing.assert_allclose(both.length_scale_[1], one.length_scale_)
@@ -262,7 +262,7 @@ def test_multitask_learns_task_correlation_and_improves_likelihood():
     X, Y = _data(n=60, seed=12)
     Z = np.column_stack([Y[:, 0], -2.0 * Y[:, 0] + 0.01 * np.random.default_rng(0).normal(size=60)])
     init = MultiTaskGP(optimize=False).fit(X, Z)
-    mt = MultiTaskGP(n_restarts=1, random_state=0).fit(X, Z)
+    mt = MultiTaskGP(n_init=2, random_state=0).fit(X, Z)
     assert mt.log_marginal_likelihood_ > init.log_marginal_likelihood_
     assert mt.task_correlation_[0, 1] < -0.95
     np.testing.assert_allclose(np.diag(mt.task_correlation_), 1.0)
@@ -277,7 +277,7 @@ def test_multitask_transfers_between_tasks():
     f = np.sin(X[:, 0])
     Y = np.column_stack([f + 0.05 * rng.normal(size=40), 0.5 * f + 0.3 * rng.normal(size=40)])
     Xt = np.linspace(-3, 3, 100)[:, None]
-    mt = MultiTaskGP(random_state=0, n_restarts=1).fit(X, Y)
+    mt = MultiTaskGP(random_state=0, n_init=2).fit(X, Y)
     err = nmse(0.5 * np.sin(Xt[:, 0]), mt.predict(Xt)[:, 1])
     alone = GPR(random_state=0).fit(X, Y[:, 1])
     err_alone = nmse(0.5 * np.sin(Xt[:, 0]), alone.predict(Xt))
@@ -330,8 +330,8 @@ def test_bad_inputs_raise(cls):
     model = cls(optimize=False).fit(X, Y)
     with pytest.raises(ValueError, match="3 column"):
         model.predict(X[:, :2])
-    with pytest.raises(ValueError, match="n_restarts"):
-        cls(n_restarts=-1).fit(X, Y)
+    with pytest.raises(ValueError, match="n_init"):
+        cls(n_init=0).fit(X, Y)
     with pytest.raises(ValueError, match="noise_variance"):
         cls(noise_variance=-1.0).fit(X, Y)
     with pytest.raises(ValueError, match="length_scale"):
@@ -355,19 +355,19 @@ def test_multitask_bad_task_covariance():
 def test_inputs_not_modified_and_params_round_trip():
     X, Y = _data(n=20)
     X0, Y0 = X.copy(), Y.copy()
-    g = GPR(n_restarts=0, max_iter=20, random_state=0).fit(X, Y)
-    mt = MultiTaskGP(n_restarts=0, max_iter=20, random_state=0).fit(X, Y)
+    g = GPR(n_init=1, max_iter=20, random_state=0).fit(X, Y)
+    mt = MultiTaskGP(n_init=1, max_iter=20, random_state=0).fit(X, Y)
     g.predict(X)
     mt.predict(X, return_std=True)
     np.testing.assert_array_equal(X, X0)
     np.testing.assert_array_equal(Y, Y0)
     assert g.get_params()["max_iter"] == 20
     assert "max_iter=20" in repr(mt)
-    assert mt.set_params(n_restarts=3) is mt and mt.n_restarts == 3
+    assert mt.set_params(n_init=4) is mt and mt.n_init == 4
 
 
 def test_fits_are_reproducible():
     X, Y = _data(n=25, seed=14)
-    a = MultiTaskGP(n_restarts=2, max_iter=30, random_state=3).fit(X, Y).predict(X)
-    b = MultiTaskGP(n_restarts=2, max_iter=30, random_state=3).fit(X, Y).predict(X)
+    a = MultiTaskGP(n_init=3, max_iter=30, random_state=3).fit(X, Y).predict(X)
+    b = MultiTaskGP(n_init=3, max_iter=30, random_state=3).fit(X, Y).predict(X)
     np.testing.assert_array_equal(a, b)

@@ -62,7 +62,7 @@ def test_rank_deficient_task_covariance_matches_dense_route(like_dense):
 
 def test_learned_model_conditions_like_dense_route(dense_multitask):
     X, Y, Xt, *_ = _problem(n=30, m=3, seed=3)
-    mt = MultiTaskGP(n_restarts=0, max_iter=30, random_state=0).fit(X, Y)
+    mt = MultiTaskGP(n_init=1, max_iter=30, random_state=0).fit(X, Y)
     Xs, Ys = mt._x_scale(X), mt._y_scale(Y)
     m2, s2, lml, _ = dense_multitask(Xs, Ys, mt._x_scale(Xt), mt.length_scale_, mt.task_covariance_,
                             mt.noise_variance_)

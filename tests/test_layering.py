@@ -81,6 +81,8 @@ LAYERS = {
     "lfdtext.experiments": "experiments",
     "lfdtext.experiments._fonts": "experiments",
     "lfdtext.experiments._figures": "experiments",
+    "lfdtext.experiments._display": "experiments",
+    "lfdtext.experiments._stats": "experiments",
     "lfdtext.experiments._sessions": "experiments",
     "lfdtext.experiments.rigid_body_dynamics": "experiments",
     "lfdtext.experiments.gmm": "experiments",
@@ -94,6 +96,7 @@ LAYERS = {
     "lfdtext.experiments.dsgmr": "experiments",
     "lfdtext.experiments.approximators": "experiments",
     "lfdtext.experiments.pibb": "experiments",
+    "lfdtext.experiments.real_hands": "experiments",
     # cli: the command line
     "lfdtext.cli": "cli",
     "lfdtext.__main__": "cli",

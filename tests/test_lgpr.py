@@ -24,7 +24,7 @@ def test_one_local_model_is_gpr_on_all_data(optimize):
     X, Y = _data()
     kw = dict(length_scale=[0.7, 1.3], signal_variance=0.8, noise_variance=0.05, max_iter=50)
     lg = LGPR(w_gen=0.0, optimize=optimize, **kw).fit(X, Y)
-    gp = GPR(optimize=optimize, n_restarts=0, **kw).fit(X, Y)
+    gp = GPR(optimize=optimize, n_init=1, **kw).fit(X, Y)
     assert lg.n_local_models_ == 1 and np.all(lg.labels_ == 0)
     np.testing.assert_allclose(lg.centres_[0], X.mean(axis=0), rtol=1e-12)
     Xt = np.random.default_rng(9).uniform(-3, 3, size=(30, 2))
@@ -32,7 +32,7 @@ def test_one_local_model_is_gpr_on_all_data(optimize):
     np.testing.assert_allclose(lg.local_length_scale_[0], gp.length_scale_, rtol=1e-9)
     # a 1-D target gives 1-D predictions, the same as the first column's GP
     lg1 = LGPR(w_gen=0.0, optimize=optimize, **kw).fit(X, Y[:, 0])
-    gp1 = GPR(optimize=optimize, n_restarts=0, **kw).fit(X, Y[:, 0])
+    gp1 = GPR(optimize=optimize, n_init=1, **kw).fit(X, Y[:, 0])
     assert lg1.predict(Xt).shape == (30,)
     np.testing.assert_allclose(lg1.predict(Xt), gp1.predict(Xt), rtol=1e-7, atol=1e-9)
 
@@ -135,7 +135,7 @@ def test_default_metric_is_learned_and_inputs_are_untouched():
     lg = LGPR(random_state=0).fit(X, Y)
     np.testing.assert_array_equal(X, X0)
     np.testing.assert_array_equal(Y, Y0)
-    gp = GPR(n_restarts=0, max_iter=100, random_state=0).fit(X, Y)
+    gp = GPR(n_init=1, max_iter=100, random_state=0).fit(X, Y)
     np.testing.assert_allclose(lg.length_scale_, gp.length_scale_.min(axis=0), rtol=1e-6)
     assert np.mean((lg.predict(X) - Y) ** 2) / np.var(Y) < 0.1
 

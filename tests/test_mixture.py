@@ -282,9 +282,9 @@ def test_bad_inputs_after_fit():
         g.score_samples(X[:, :2])
     with pytest.raises(ValueError, match="X"):
         g.predict_proba(np.full((2, 3), np.nan))
-    with pytest.raises(ValueError, match="in_idx"):
+    with pytest.raises(ValueError, match="in_dims"):
         g.condition([0, 1, 2], [0.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match="in_idx"):
+    with pytest.raises(ValueError, match="in_dims"):
         g.condition([5], [0.0])
     with pytest.raises(ValueError, match="x"):
         g.condition([0], [0.0, 1.0])

@@ -42,8 +42,8 @@ def test_gmr_round_trip(tmp_path):
         model.save(path)
         back = GMR.load(path)
         assert back.get_params() == model.get_params()
-        np.testing.assert_array_equal(back.in_idx_, model.in_idx_)
-        np.testing.assert_array_equal(back.out_idx_, model.out_idx_)
+        np.testing.assert_array_equal(back.in_dims_, model.in_dims_)
+        np.testing.assert_array_equal(back.out_dims_, model.out_dims_)
         assert back.output_1d_ == model.output_1d_
         Xq = X[:10] if model.n_features_in_ == 2 else X[:10, [1, 0]]
         m1, c1 = model.predict(Xq, return_cov=True)
@@ -129,9 +129,9 @@ def test_incomplete_files_raise_value_error(tmp_path):
     X, Y = data()
     GMR(2, random_state=0, max_iter=300).fit(X, Y).save(tmp_path / "r.npz")
     with np.load(tmp_path / "r.npz") as f:
-        contents = {k: v for k, v in dict(f).items() if k != "in_idx"}
+        contents = {k: v for k, v in dict(f).items() if k != "in_dims"}
     np.savez(tmp_path / "r2.npz", **contents)
-    with pytest.raises(ValueError, match="r2.npz': array 'in_idx' missing"):
+    with pytest.raises(ValueError, match="r2.npz': array 'in_dims' missing"):
         GMR.load(tmp_path / "r2.npz")
     # a missing file names the path
     with pytest.raises(ValueError, match="nowhere"):
@@ -263,9 +263,9 @@ def test_wrong_kind_names_the_file_and_both_kinds(tmp_path):
 
 
 @pytest.mark.parametrize("entry, value, problem", [
-    ("in_idx", np.array([0, 7]), r"in_idx must hold distinct dimensions in \[0, 4\)"),
-    ("in_idx", np.array([0.5]), "in_idx must be a non-empty 1-D integer array"),
-    ("out_idx", np.array([1, 2]), "share dimensions"),
+    ("in_dims", np.array([0, 7]), r"in_dims must hold distinct dimensions in \[0, 4\)"),
+    ("in_dims", np.array([0.5]), "in_dims must be a non-empty 1-D integer array"),
+    ("out_dims", np.array([1, 2]), "share dimensions"),
     ("output_1d", np.array(True), "more than one output"),
     ("gmm_weights", np.array([0.5, 0.7]), "weights must sum to 1"),
     ("gmm_means", np.zeros((2, 3)), r"covariances must have shape \(2, 3, 3\)"),

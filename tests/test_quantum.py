@@ -389,7 +389,7 @@ def test_qgmr_bad_inputs():
         QGMR.from_gmm("not a gmm", [0], [1])
     with pytest.raises(TypeError, match="gamma"):
         QGMR.from_gmm(gmm, [0, 1], [2, 3], gamma="2")
-    with pytest.raises(ValueError, match="in_idx"):
+    with pytest.raises(ValueError, match="in_dims"):
         QGMR.from_gmm(gmm, [0, 7], [2, 3])
     q = QGMR.from_gmm(gmm, [0, 1], [2, 3])
     with pytest.raises(ValueError, match="X"):

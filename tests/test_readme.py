@@ -28,7 +28,8 @@ def test_workflow_tests_every_push_and_publishes_the_strict_build():
     triggers = flow[True]  # YAML 1.1 reads the key `on` as True
     assert "push" in triggers and "pull_request" in triggers
     test, pages = flow["jobs"]["test"], flow["jobs"]["pages"]
-    assert any(step.get("run") == "make test" for step in test["steps"])
+    runs = [step.get("run", "") for step in test["steps"]]
+    assert any(r == "make test" or r.startswith("make test REPOSITORY_URL=") for r in runs)
     upload = [s for s in test["steps"] if s.get("uses", "").startswith("actions/upload-pages-artifact")]
     assert upload and upload[0]["with"]["path"] == "_build/html"
     assert "refs/heads/main" in upload[0]["if"] and "refs/heads/main" in pages["if"]

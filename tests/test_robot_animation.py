@@ -4,10 +4,12 @@ export, and headless Chromium shows the robot moving."""
 from __future__ import annotations
 
 import base64
+import io
+import json
 import re
 import shutil
-import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -88,6 +90,9 @@ def test_page_is_self_contained(exported):
     assert not re.search(r"""fetch\(\s*["']https?:""", page)
     assert all(not u.endswith((".js", ".obj", ".stl", ".dae", ".png", ".css")) for u in fetched)
     assert page.count('fetch("data:') == len(commands) > 8
+    # the one file it loads is the viewer script beside it, by a relative address
+    assert re.findall(r"""\bsrc\s*=\s*["']([^"']+)""", page) == [animation.VIEWER_SCRIPT]
+    assert (path.parent / animation.VIEWER_SCRIPT).is_file()
     assert "sweep" in page  # the title
 
 
@@ -124,11 +129,13 @@ def test_keyframes_are_pinocchio_placements(arm, exported):
     np.testing.assert_allclose(times, idx * DT, atol=1e-12)  # duration kept
     pos = np.array([k["value"] for k in keys])
     expected, rot = arm.forward_kinematics(q[idx], frame="lbr_iiwa_link_7")
-    np.testing.assert_allclose(pos, expected, atol=1e-9)
+    # keyframes are stored in single precision: float32 rounding, 6e-8 at 1 m
+    np.testing.assert_allclose(pos, expected, rtol=0, atol=2e-7)
+    assert np.abs(pos - expected).max() > 0   # really float32, not the float64 values
     # three.js quaternions are (x, y, z, w); compare rotation matrices
     quat = np.array([k["value"] for k in tracks[".quaternion"]["keys"]])
     from scipy.spatial.transform import Rotation
-    np.testing.assert_allclose(Rotation.from_quat(quat).as_matrix(), rot, atol=1e-9)
+    np.testing.assert_allclose(Rotation.from_quat(quat).as_matrix(), rot, rtol=0, atol=2e-7)
 
 
 def test_ink_appears_behind_the_pen(arm, exported):
@@ -182,6 +189,164 @@ def test_no_ink_when_the_pen_is_lifted(arm, tmp_path):
     # nothing over the lifted middle fifth of the line
     assert not np.any(np.abs(along) < 0.08 * 0.08)
     assert np.any(along > 0.02) and np.any(along < -0.02)
+
+
+# ---------------------------------------------------------------- weight and framing
+ROBOT_DATA = Path(__file__).resolve().parents[1] / "data" / "robots" / "kuka_iiwa"
+
+
+def _view(page: str) -> dict:
+    """The view record the page's camera script reads."""
+    found = re.search(r'<script type="application/json" id="lfd-view">(.*?)</script>', page)
+    assert found, "no view record in the page"
+    return json.loads(found.group(1))
+
+
+def _obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and triangles of an OBJ file (parsed here, independently)."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    verts = np.array([ln.split()[1:4] for ln in lines if ln.startswith("v ")], dtype=float)
+    faces = np.array([[int(t.split("/")[0]) - 1 for t in ln.split()[1:4]]
+                      for ln in lines if ln.startswith("f ")])
+    return verts, faces
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip(np.einsum("ptk,tk->pt", p[:, None] - a[None], ab)
+                / np.maximum(np.einsum("tk,tk->t", ab, ab), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(p[:, None] - (a[None] + t[..., None] * ab[None]), axis=2)
+
+
+def _distance_to_surface(points: np.ndarray, V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Exact distance of each point to a triangle mesh: to the plane where the
+    foot falls inside a triangle (barycentric test), else to its nearest edge."""
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    n = np.cross(b - a, c - a)
+    keep = np.linalg.norm(n, axis=1) > 1e-14   # degenerate triangles: their edges
+    a, b, c, n = a[keep], b[keep], c[keep], n[keep] / np.linalg.norm(n[keep], axis=1,
+                                                                       keepdims=True)
+    out = np.empty(len(points))
+    for lo in range(0, len(points), 64):
+        p = points[lo:lo + 64]
+        h = np.einsum("ptk,tk->pt", p[:, None] - a[None], n)
+        foot = p[:, None] - h[..., None] * n[None]
+        inside = np.ones(h.shape, dtype=bool)
+        for u, v in ((a, b), (b, c), (c, a)):
+            inside &= np.einsum("ptk,tk->pt", np.cross(v - u, foot - u[None]), n) >= 0
+        d = np.minimum.reduce([_segment_distance(p, a, b), _segment_distance(p, b, c),
+                               _segment_distance(p, c, a)])
+        out[lo:lo + 64] = np.where(inside, np.abs(h), d).min(axis=1)
+    return out
+
+
+@pytest.fixture(scope="module")
+def writing(arm, tmp_path_factory):
+    """A 40-s, 50-Hz pen path on the book's pad (three lazy figure-8s), as the
+    writing chapters animate it (12.5 keyframes per second)."""
+    from lfdtext.robot import inverse_kinematics
+    from lfdtext.robot.workspace import lazy_figure8
+
+    pad = default_pad()
+    n = 2001
+    targets = pad.to_world(lazy_figure8(n, n_loops=3))
+    q = inverse_kinematics(arm, targets, orientations=pad.pen_orientation())
+    out = tmp_path_factory.mktemp("writing") / "pages" / "writing.html"
+    path = animate(arm, q, DT, out, pad=pad, title="亭台六七座 八九十枝花", max_fps=12.5)
+    return pad, path, path.read_text(encoding="utf-8")
+
+
+def test_page_weight_budget_and_shared_viewer_script(writing):
+    _, path, page = writing
+    assert path.stat().st_size <= 1_500_000   # was 3.25 MB for the poem's 63 s
+    source = (Path(animation.meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+              ).read_text(encoding="utf-8")
+    assert source[1000:3000] not in page      # the viewer script is not inlined ...
+    assert page.count(f'<script src="{animation.VIEWER_SCRIPT}"></script>') == 1
+    shared = path.parent / animation.VIEWER_SCRIPT   # ... but beside the page, complete
+    assert shared.read_text(encoding="utf-8").splitlines()[1:] == source.splitlines()[1:]
+    assert (path.parent / (animation.VIEWER_SCRIPT + ".LICENSE.txt")).is_file()
+
+
+def test_viewer_script_rewritten_only_when_it_differs(tmp_path):
+    script = animation.write_viewer_script(tmp_path)
+    stamp = script.stat().st_mtime_ns, script.stat().st_ino
+    animation.write_viewer_script(tmp_path)
+    assert (script.stat().st_mtime_ns, script.stat().st_ino) == stamp   # left alone
+    script.write_text("stale", encoding="utf-8")
+    animation.write_viewer_script(tmp_path)
+    assert script.stat().st_size > 500_000
+
+
+def test_camera_looks_at_the_pad_from_its_front(writing):
+    pad, _, page = writing
+    view = _view(page)
+    np.testing.assert_allclose(view["target"], pad.centre, atol=1e-12)
+    offset = np.asarray(view["camera"]) - pad.centre
+    w, h = pad.size
+    # distance chosen from the pad's size: 1.6 diagonals of the A4 pad
+    assert np.linalg.norm(offset) == pytest.approx(1.6 * np.hypot(w, h))
+    cos_normal = offset @ pad.normal / np.linalg.norm(offset)
+    assert cos_normal > 0.6          # in front of the writing, well above its plane
+
+
+def test_floor_grid_at_the_foot_of_the_base(writing, arm):
+    page = writing[2]
+    base, _ = _obj(ROBOT_DATA / "meshes" / "link_0.obj")   # the original mesh
+    placed = [g for g in arm.visual_model.geometryObjects if g.parentJoint == 0]
+    assert len(placed) == 1
+    foot = base[:, 2].min() + placed[0].placement.translation[2]
+    view = _view(page)
+    assert view["grid_height"] == pytest.approx(foot, abs=1e-4)   # light mesh: 0.1 mm
+    commands = _commands(page)
+    grid = [c for c in commands if c["type"] == "set_object" and c["path"].endswith("/floor/grid")]
+    assert len(grid) == 1
+    np.testing.assert_allclose(_points(grid[0])[:, 2], foot + 0.0005, atol=2e-4)
+    hidden = [c for c in commands if c["type"] == "set_property" and c["path"] == "/Grid"]
+    assert hidden and hidden[0]["value"] is False   # meshcat's own grid (at the origin)
+
+
+def test_camera_without_a_pad_and_explicit_offset(arm, tmp_path):
+    q = _joint_path(11, 0.2)
+    page = animate(arm, q, DT, tmp_path / "a.html", trace=True).read_text(encoding="utf-8")
+    view = _view(page)
+    tip, _ = arm.forward_kinematics(q, frame="pen_tip")
+    expected = 0.5 * (0.5 * (tip.min(0) + tip.max(0)) + np.array([0.0, 0.0, 0.5]))
+    np.testing.assert_allclose(view["target"], expected, atol=1e-12)
+    np.testing.assert_allclose(np.subtract(view["camera"], view["target"]), [0.35, -0.85, 0.6])
+    page = animate(arm, q, DT, tmp_path / "b.html", pad=default_pad(), target=(0.1, 0.2, 0.3),
+                   camera_offset=(1.0, 0.0, 0.5)).read_text(encoding="utf-8")
+    view = _view(page)
+    np.testing.assert_allclose(view["target"], [0.1, 0.2, 0.3])
+    np.testing.assert_allclose(view["camera"], [1.1, 0.2, 0.8])
+
+
+def test_light_meshes_are_close_to_the_originals(arm, exported):
+    originals = sorted((ROBOT_DATA / "meshes").glob("link_*.obj"))
+    assert len(originals) == 8
+    faces_before = faces_after = 0
+    for src in originals:
+        V, F = _obj(src)
+        L, G = _obj(ROBOT_DATA / "meshes_light" / src.name)
+        faces_before, faces_after = faces_before + len(F), faces_after + len(G)
+        assert len(G) <= 0.35 * len(F)
+        # both surfaces stay close to each other (links are 12-20 cm across): the
+        # light vertices and triangle centres to the original surface and the
+        # original vertices to the light surface, 99 % within 3.5 mm, all within 8 mm
+        # (measured: 99 % within 1.3-3.2 mm, the largest 1.6-7.0 mm, on link 7's rim)
+        there = _distance_to_surface(np.vstack([L, L[G].mean(axis=1)]), V, F)
+        back = _distance_to_surface(V, L, G)
+        for d in (there, back):
+            assert np.percentile(d, 99) < 3.5e-3 and d.max() < 8e-3, (src.name, d.max())
+        np.testing.assert_allclose(L.min(0), V.min(0), atol=1.5e-3)   # the same box
+        np.testing.assert_allclose(L.max(0), V.max(0), atol=1.5e-3)
+    assert faces_before > 14_000 and faces_after < 5_000
+    # and the pages embed the light copies
+    meshes = [c for c in exported[3] if c["type"] == "set_object" and "/robot/" in c["path"]]
+    embedded = sum(len(c["object"]["geometries"][0]["data"]) for c in meshes
+                   if c["object"]["geometries"][0]["type"] == "_meshfile")
+    light_bytes = sum((ROBOT_DATA / "meshes_light" / s.name).stat().st_size for s in originals)
+    assert embedded == light_bytes
 
 
 # ---------------------------------------------------------------- servers
@@ -280,23 +445,52 @@ def test_embed(tmp_path, exported, monkeypatch):
 
 # ---------------------------------------------------------------- browser
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMEDRIVER = shutil.which("chromedriver")
 
 
-def _screenshot(page: Path, out: Path, virtual_ms: int) -> np.ndarray:
-    from PIL import Image
+@pytest.fixture(scope="module")
+def chromium():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
 
     profile = tempfile.mkdtemp(prefix="lfdtext-anim-")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                 "--no-first-run", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage",
+                 "--window-size=640,480", f"--user-data-dir={profile}"):
+        opts.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(executable_path=CHROMEDRIVER), options=opts)
     try:
-        subprocess.run(
-            [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-             "--no-first-run", "--disable-background-networking", "--disable-component-update",
-             "--disable-sync", "--disable-dev-shm-usage", f"--user-data-dir={profile}",
-             f"--screenshot={out}", "--window-size=640,480",
-             f"--virtual-time-budget={virtual_ms}", page.resolve().as_uri()],
-            check=True, capture_output=True, timeout=90)
+        yield driver
     finally:
+        driver.quit()
         shutil.rmtree(profile, ignore_errors=True)
-    return np.asarray(Image.open(out).convert("RGB"), dtype=float)
+
+
+_LOADED_JS = """
+return typeof viewer !== 'undefined' && viewer.animator.actions.length > 0
+    && viewer.scene_tree.find(["meshcat", "lfd", "robot"]).object.children.length > 0;
+"""
+
+
+def _open(driver, page: Path) -> None:
+    driver.get(page.resolve().as_uri())
+    deadline = time.monotonic() + 60
+    while not driver.execute_script(_LOADED_JS):
+        assert time.monotonic() < deadline, f"{page.name}: the scene did not load"
+        time.sleep(0.2)
+
+
+def _frame_at(driver, seconds: float) -> np.ndarray:
+    """A screenshot of the scene at animation time ``seconds`` (paused, seeked)."""
+    from PIL import Image
+
+    driver.execute_script(f"viewer.animator.pause(); viewer.animator.seek({seconds});"
+                          "viewer.render();")
+    png = driver.get_screenshot_as_png()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
 
 
 def _orange_fraction(img: np.ndarray) -> float:
@@ -305,13 +499,42 @@ def _orange_fraction(img: np.ndarray) -> float:
     return float(np.mean((r > 150) & (g > 40) & (g < 150) & (b < 70) & (r - g > 80)))
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed")
-def test_renders_and_moves_in_headless_chromium(exported, tmp_path):
+@pytest.mark.skipif(CHROMIUM is None or CHROMEDRIVER is None,
+                    reason="headless Chromium (with chromedriver) is not installed")
+def test_renders_and_moves_in_headless_chromium(exported, chromium):
     path = exported[1]
-    early = _screenshot(path, tmp_path / "early.png", 300)
-    late = _screenshot(path, tmp_path / "late.png", 1800)
+    _open(chromium, path)   # from file://, the viewer script from the file beside it
+    assert chromium.execute_script("return document.querySelector('script[src]').src").endswith(
+        "/" + animation.VIEWER_SCRIPT)
+    early, late = _frame_at(chromium, 0.3), _frame_at(chromium, 1.8)
     for img in (early, late):
         assert img.std() > 10          # not a blank page
         assert _orange_fraction(img) > 0.002  # the robot is drawn
     changed = np.mean(np.abs(early - late).sum(axis=2) > 40)
     assert changed > 0.005             # and it has moved
+    # the orbit controls turn about the recorded target (three.js axes: x, z, -y)
+    target = chromium.execute_script("const t = viewer.controls.target; return [t.x, t.y, t.z];")
+    view = _view(exported[2])
+    np.testing.assert_allclose(target, [view["target"][0], view["target"][2],
+                                        -view["target"][1]], atol=1e-9)
+
+
+@pytest.mark.skipif(CHROMIUM is None or CHROMEDRIVER is None,
+                    reason="headless Chromium (with chromedriver) is not installed")
+@pytest.mark.parametrize("width", [420, 1400])
+def test_controls_do_not_cover_the_title(writing, chromium, width):
+    chromium.set_window_size(width, 700)
+    try:
+        _open(chromium, writing[1])
+        rects = chromium.execute_script(
+            "const r = e => { const b = e.getBoundingClientRect();"
+            " return [b.left, b.top, b.right, b.bottom]; };"
+            "return [r(document.getElementById('lfd-title')), r(viewer.gui.domElement),"
+            " window.innerWidth, window.innerHeight];")
+    finally:
+        chromium.set_window_size(640, 480)
+    title, gui, inner_w, inner_h = rects
+    assert title[2] > title[0] and gui[2] > gui[0]   # both shown
+    apart = title[2] <= gui[0] or gui[2] <= title[0] or title[3] <= gui[1] or gui[3] <= title[1]
+    assert apart, (title, gui)
+    assert 0 <= title[0] and title[2] <= inner_w and title[3] <= inner_h   # inside the frame

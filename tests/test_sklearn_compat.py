@@ -24,7 +24,7 @@ from sklearn.utils.estimator_checks import check_estimator  # noqa: E402
 
 from lfdtext import GMM, GMR, GPR, QGMM, QGMR, MultiTaskGP  # noqa: E402
 from lfdtext.base import NotFittedError, r2_score  # noqa: E402
-from lfdtext.approximators import IRFRLS, LWPR, LWR, RBFN, GMRApproximator  # noqa: E402
+from lfdtext.approximators import IRFRLS, LWPR, LWR, RBFN, GMRApproximator, PerOutput  # noqa: E402
 from lfdtext.gp import LGPR  # noqa: E402
 
 # Checks that fail on purpose, with the reason (shared by every estimator).
@@ -78,8 +78,8 @@ def _run_checks(estimator, expected_failed):
 @pytest.mark.parametrize("estimator, expected_failed", [
     (GMR(3, random_state=0), GMR_SKIPS),
     (QGMR(3, random_state=0), GMR_SKIPS),
-    (GPR(n_restarts=0, random_state=0), GP_SKIPS),
-    (MultiTaskGP(n_restarts=0, random_state=0), GP_SKIPS),
+    (GPR(n_init=1, random_state=0), GP_SKIPS),
+    (MultiTaskGP(n_init=1, random_state=0), GP_SKIPS),
     (LGPR(random_state=0), GP_SKIPS),
     (GMM(2, random_state=0), COMMON),
     (QGMM(2, random_state=0), COMMON),
@@ -92,7 +92,8 @@ def test_check_estimator(estimator, expected_failed):
 @pytest.mark.parametrize("estimator, expected_failed", [
     (LWR(), FA_SKIPS), (RBFN(), FA_SKIPS), (IRFRLS(random_state=0), FA_SKIPS),
     (GMRApproximator(random_state=0), FA_SKIPS), (LWPR(random_state=0), LWPR_SKIPS),
-], ids=["LWR", "RBFN", "IRFRLS", "GMRApproximator", "LWPR"])
+    (PerOutput(), FA_SKIPS),
+], ids=["LWR", "RBFN", "IRFRLS", "GMRApproximator", "LWPR", "PerOutput"])
 def test_check_estimator_approximators_with_their_defaults(estimator, expected_failed):
     # the defaults, not settings chosen for the checks: minimum-norm local fits
     # where a basis has too little data (LWR), a basis grid that stays small for
@@ -200,7 +201,7 @@ def test_gpr_score_is_sklearn_r2():
     rng = np.random.default_rng(2)
     X = rng.uniform(-2, 2, size=(60, 1))
     y = np.column_stack([np.sin(X[:, 0]), X[:, 0] ** 2])
-    model = GPR(n_restarts=0, random_state=0).fit(X, y)
+    model = GPR(n_init=1, random_state=0).fit(X, y)
     assert model.score(X, y) == pytest.approx(sk_r2_score(y, model.predict(X)), abs=1e-12)
 
 

@@ -43,8 +43,8 @@ def data(n=40, p=3, m=2, seed=0):
     return X, Y + 0.05 * rng.normal(size=Y.shape)
 
 
-@pytest.mark.parametrize("make", [lambda: GPR(n_restarts=1, random_state=0),
-                                  lambda: MultiTaskGP(n_restarts=1, random_state=0)],
+@pytest.mark.parametrize("make", [lambda: GPR(n_init=2, random_state=0),
+                                  lambda: MultiTaskGP(n_init=2, random_state=0)],
                          ids=["GPR", "MultiTaskGP"])
 def test_fit_leaves_the_users_thread_setting_unchanged(two_threads, make):
     before = blas_threads()
@@ -74,7 +74,7 @@ def test_the_objective_runs_on_one_thread(two_threads, monkeypatch, cls, objecti
         return original(theta, *args)
 
     monkeypatch.setattr(module, objective, recording)
-    cls(n_restarts=1, random_state=0).fit(*data())
+    cls(n_init=2, random_state=0).fit(*data())
     assert len(seen) > 5
     assert all(s == {1} for s in seen)
     assert set(blas_threads().values()) == {2}
@@ -91,7 +91,7 @@ def test_the_limit_is_entered_once_per_fit_not_per_objective_call(two_threads, m
     monkeypatch.setattr(gpr_module, "gpr_neg_log_marginal_likelihood",
                         lambda theta, *a: evaluations.append(1) or objective(theta, *a))
     X, Y = data(m=3)
-    GPR(n_restarts=2, random_state=0).fit(X, Y)  # 3 outputs x 3 starts
+    GPR(n_init=3, random_state=0).fit(X, Y)  # 3 outputs x 3 starts
     assert len(evaluations) > 9
     # one change to 1 thread per library on entry, one back to 2 on exit
     assert changes == [1] * n_libraries + [2] * n_libraries
@@ -101,7 +101,7 @@ def test_a_user_setting_of_one_thread_is_left_alone(monkeypatch):
     changes = []
     monkeypatch.setattr(_threads, "_set_threads", lambda c, n: changes.append(n))
     with threadpool_limits(limits=1, user_api="blas"):
-        GPR(n_restarts=0, random_state=0).fit(*data())
+        GPR(n_init=1, random_state=0).fit(*data())
         assert set(blas_threads().values()) <= {1}
     assert changes == []
 
@@ -157,8 +157,8 @@ def test_fit_under_the_limit_gives_the_unlimited_result():
     # the limit changes only the speed: the undecorated fit, run with the
     # user's threads, learns the same hyperparameters
     X, Y = data()
-    limited = GPR(n_restarts=0, random_state=0).fit(X, Y)
-    free = GPR(n_restarts=0, random_state=0)
+    limited = GPR(n_init=1, random_state=0).fit(X, Y)
+    free = GPR(n_init=1, random_state=0)
     type(free).fit.__wrapped__(free, X, Y)
     np.testing.assert_allclose(limited.length_scale_, free.length_scale_, rtol=1e-6)
     np.testing.assert_allclose(limited.predict(X), free.predict(X), rtol=1e-6, atol=1e-9)

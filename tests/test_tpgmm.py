@@ -227,8 +227,8 @@ def test_orders_agree_for_one_component():
     conditionals (the input marginals are constants in y)."""
     X, A, b = reaching(seed=1)
     newA, newb = reaching(n_demos=1, seed=9)[1:]
-    p1 = TPGMR(1, [0], random_state=0).fit(X, A, b)
-    p2 = TPGMR(1, [0], order="gmr-then-product", random_state=0).fit(X, A, b)
+    p1 = TPGMR(1, in_dims=[0], random_state=0).fit(X, A, b)
+    p2 = TPGMR(1, in_dims=[0], order="gmr-then-product", random_state=0).fit(X, A, b)
     m1, c1 = p1.predict(TIME, newA[0], newb[0], return_cov=True)
     m2, c2 = p2.predict(TIME, newA[0], newb[0], return_cov=True)
     np.testing.assert_allclose(m1, m2, rtol=1e-9, atol=1e-9)
@@ -337,7 +337,7 @@ def canonical_moving_frame_case(n_demos=5, noise=0.005, seed=0):
 def test_defaults_reproduce_the_canonical_moving_frame_case(seed, order):
     X, A, b = canonical_moving_frame_case(seed=seed)
     Xn, An, bn = canonical_moving_frame_case(seed=100 + seed)
-    model = TPGMR(6, [0], order=order, random_state=seed).fit(X, A, b)
+    model = TPGMR(6, in_dims=[0], order=order, random_state=seed).fit(X, A, b)
     for data, frames_A, frames_b in ((X, A, b), (Xn, An, bn)):
         err = [model.predict(TIME, frames_A[m], frames_b[m]) - data[m][:, 1:]
                for m in range(len(data))]
@@ -367,8 +367,8 @@ def test_equivariance_under_a_common_affine_map(order):
     Xc[..., 1:] = X[..., 1:] @ C.T + c
     Ac, bc = Cf @ A, np.einsum("ij,mpj->mpi", Cf, b) + cf
     nA, nb = Cf @ newA[0], np.einsum("ij,pj->pi", Cf, newb[0]) + cf
-    m0 = TPGMR(5, [0], order=order, init="time", max_iter=1000).fit(X, A, b)
-    m1 = TPGMR(5, [0], order=order, init="time", max_iter=1000).fit(Xc, Ac, bc)
+    m0 = TPGMR(5, in_dims=[0], order=order, init="time", max_iter=1000).fit(X, A, b)
+    m1 = TPGMR(5, in_dims=[0], order=order, init="time", max_iter=1000).fit(Xc, Ac, bc)
     y0, S0 = m0.predict(TIME, newA[0], newb[0], return_cov=True)
     y1, S1 = m1.predict(TIME, nA, nb, return_cov=True)
     np.testing.assert_allclose(y1, y0 @ C.T + c, rtol=0, atol=1e-8)
@@ -379,7 +379,7 @@ def test_equivariance_under_a_common_affine_map(order):
 def test_moving_frame_curve_reproduced_to_noise_level(order):
     noise = 0.01
     X, A, b = moving_curve(noise=noise, seed=9)
-    model = TPGMR(8, [0], order=order, init="time").fit(X, A, b)
+    model = TPGMR(8, in_dims=[0], order=order, init="time").fit(X, A, b)
     rng = np.random.default_rng(30)
     for _ in range(3):
         R, p = rot(rng.uniform(-3, 3)), rng.normal(scale=3.0, size=2)
@@ -395,7 +395,7 @@ def test_moving_frame_curve_reproduced_to_noise_level(order):
 
 def test_frame_relevance_start_then_end():
     X, A, b = reaching(seed=10)
-    model = TPGMR(5, [0], init="time", max_iter=1000).fit(X, A, b)
+    model = TPGMR(5, in_dims=[0], init="time", max_iter=1000).fit(X, A, b)
     newA, newb = reaching(n_demos=1, seed=31)[1:]
     share = model.frame_relevance(TIME, newA[0], newb[0])
     assert share[0, 0] > 0.9 and share[-1, 1] > 0.9
@@ -413,7 +413,7 @@ def test_frame_relevance_start_then_end():
 
 # ------------------------------------------------------------ contract, persistence
 def test_sklearn_contract_and_clone():
-    m = TPGMR(4, [0], order="gmr-then-product", random_state=2)
+    m = TPGMR(4, in_dims=[0], order="gmr-then-product", random_state=2)
     c = clone(m)
     assert c.get_params() == m.get_params()
     assert TPGMM(3).get_params()["n_components"] == 3
@@ -421,7 +421,7 @@ def test_sklearn_contract_and_clone():
     assert m.fit(X, A, b) is m
     assert "TPGMR" in repr(m)
     with pytest.raises(NotFittedError):
-        TPGMR(3, [0]).predict(TIME, A[0], b[0])
+        TPGMR(3, in_dims=[0]).predict(TIME, A[0], b[0])
     with pytest.raises(NotFittedError):
         TPGMM(3).to_gmm(A[0], b[0])
 
@@ -429,7 +429,7 @@ def test_sklearn_contract_and_clone():
 def test_inputs_not_modified():
     X, A, b = reaching(seed=12)
     X0, A0, b0 = X.copy(), A.copy(), b.copy()
-    TPGMR(3, [0], init="time").fit(X, A, b).predict(TIME, A[0], b[0])
+    TPGMR(3, in_dims=[0], init="time").fit(X, A, b).predict(TIME, A[0], b[0])
     np.testing.assert_array_equal(X, X0)
     np.testing.assert_array_equal(A, A0)
     np.testing.assert_array_equal(b, b0)
@@ -442,7 +442,7 @@ def test_save_load_round_trip(tmp_path):
     back = TPGMM.load(tmp_path / "tp.npz")
     np.testing.assert_array_equal(back.means_, tp.means_)
     assert back.get_params() == tp.get_params() and back.n_iter_ == tp.n_iter_
-    reg = TPGMR(4, [0], order="gmr-then-product", init="time").fit(X, A, b)
+    reg = TPGMR(4, in_dims=[0], order="gmr-then-product", init="time").fit(X, A, b)
     reg.save(tmp_path / "reg.npz")
     r2 = TPGMR.load(tmp_path / "reg.npz")
     np.testing.assert_array_equal(r2.predict(TIME, A[0], b[0]), reg.predict(TIME, A[0], b[0]))
@@ -484,12 +484,12 @@ def test_bad_inputs():
     with pytest.raises(ValueError, match="init"):
         TPGMM(3, init="bins").fit(X, A, b)
     with pytest.raises(ValueError, match="order"):
-        TPGMR(3, [0], order="both").fit(X, A, b)
+        TPGMR(3, in_dims=[0], order="both").fit(X, A, b)
     with pytest.raises(ValueError, match="in_dims"):
-        TPGMR(3, [0, 1, 2]).fit(X, A, b)
+        TPGMR(3, in_dims=[0, 1, 2]).fit(X, A, b)
     with pytest.raises(ValueError, match="in_dims"):
-        TPGMR(3, [5]).fit(X, A, b)
-    model = TPGMR(3, [0], order="gmr-then-product", init="time").fit(X, A, b)
+        TPGMR(3, in_dims=[5]).fit(X, A, b)
+    model = TPGMR(3, in_dims=[0], order="gmr-then-product", init="time").fit(X, A, b)
     with pytest.raises(ValueError, match="frame"):
         model.predict(TIME, A[0, :1], b[0, :1])
     mixing = A[0].copy()

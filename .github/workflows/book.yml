@@ -29,8 +29,8 @@ jobs:
       PYTHON: python3.11
     steps:
       - uses: actions/checkout@v4
-      - name: make test (unit tests, strict book build, wheel check, per-chapter and browser checks)
-        run: make test
+      - name: make test (unit tests, strict book build, wheel check, per-chapter output and browser checks)
+        run: make test REPOSITORY_URL=${{ github.server_url }}/${{ github.repository }}
       - name: Keep the built book for the Pages deployment
         if: github.event_name == 'push' && github.ref == 'refs/heads/main'
         uses: actions/upload-pages-artifact@v3

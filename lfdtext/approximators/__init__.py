@@ -31,7 +31,7 @@ which is what a policy search optimises ([1]_, Table 2):
   have no slopes, only GMR has priors.
 * ``parameter_vector(selector)`` -> ``(P,)``;
   ``with_parameter_vector(theta, selector)`` -> a new model (the original is
-  never changed); ``n_parameters(selector)``;
+  never changed); ``parameter_vector_size(selector)``, its length;
 * ``predict_batch(X, thetas, selector)`` evaluates ``S`` parameter vectors
   ``(S, P)`` in one vectorised call, returning ``(S, N, d_out)``.
 

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable, Self
 
 import numpy as np
 
@@ -226,8 +226,8 @@ class MixtureOfLinearModels(SaveLoadMixin, RegressorMixin, BaseEstimator):
     the whole lower triangle of each width factor or only its diagonal) and
     ``_blocks`` (the selectable parameter blocks, [1]_, Table 2).
 
-    Fitted attributes common to all
-    --------------------------------
+    Attributes
+    ----------
     n_features_in_ : int
     n_outputs_ : int
     output_1d_ : bool
@@ -250,9 +250,16 @@ class MixtureOfLinearModels(SaveLoadMixin, RegressorMixin, BaseEstimator):
     _basis = "gaussian"
     _normalized = True
     _density = False
-    _full_shapes = False
     _blocks: tuple[str, ...] = ("offsets", "slopes", "positions", "shapes")
     _tag_overrides = {"target_tags.multi_output": True}
+
+    @property
+    def _full_shapes(self) -> bool:   # a subclass adapting whole shape factors says so
+        return False
+
+    if TYPE_CHECKING:   # every subclass defines it
+        def fit(self, X: Any, y: Any) -> Self: ...
+
     # names of fitted attributes that describe an incremental learner's state
     # and stop matching once the parameters are replaced
     _state_attributes: tuple[str, ...] = ()
@@ -309,6 +316,8 @@ class MixtureOfLinearModels(SaveLoadMixin, RegressorMixin, BaseEstimator):
 
     def _arrays(self) -> dict[str, np.ndarray]:
         """The five blocks in their natural shapes (no batch axis)."""
+        pos: np.ndarray
+        shp: np.ndarray
         if self._basis == "cosine":
             pos, shp = self.phases_, self.frequencies_
         else:
@@ -369,7 +378,7 @@ class MixtureOfLinearModels(SaveLoadMixin, RegressorMixin, BaseEstimator):
             return self.n_basis_ * (d * (d + 1) // 2 if self._full_shapes else d)
         return int(self._arrays()[name].size)
 
-    def n_parameters(self, selector: Any) -> int:
+    def parameter_vector_size(self, selector: Any) -> int:
         """Length of the parameter vector for ``selector``."""
         check_is_fitted(self, "n_basis_")
         return int(sum(self._block_size(s) for s in normalize_selector(selector, self._blocks)))
@@ -554,7 +563,7 @@ class MixtureOfLinearModels(SaveLoadMixin, RegressorMixin, BaseEstimator):
         the parameters imply."""
         meta = state.params
         model = state.build(cls, meta.get("params"))
-        dims = [meta.get(k) for k in ("n_features", "n_outputs")]
+        dims: list[Any] = [meta.get(k) for k in ("n_features", "n_outputs")]
         if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in dims):
             raise ValueError(f"n_features and n_outputs must be positive integers, got {dims}")
         n_f, n_o = dims
@@ -704,11 +713,11 @@ def split_parameter_vectors(models: list, thetas: Any, selector: Any, name: str,
     """Split parameter vectors into the blocks of the ``models``, one after the other.
 
     ``thetas`` is one vector (P,) or a batch (S, P) with ``P`` the sum of
-    ``m.n_parameters(selector)`` over ``models`` (``part`` names what one
+    ``m.parameter_vector_size(selector)`` over ``models`` (``part`` names what one
     model stands for in the error message, e.g. ``"output"``). Returns the
     (S, P_m) blocks and whether a single vector was given.
     """
-    sizes = [m.n_parameters(selector) for m in models]
+    sizes = [m.parameter_vector_size(selector) for m in models]
     th = check_array(thetas, name, ndim=(1, 2))
     single = th.ndim == 1
     th = th[None] if single else th

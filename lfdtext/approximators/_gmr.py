@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from lfdtext.approximators._base import MixtureOfLinearModels
 from lfdtext.gmr import GMR
 
@@ -28,8 +30,25 @@ class GMRApproximator(MixtureOfLinearModels):
     ----------
     n_components : int, default 5
         Number of Gaussians (the paper's ``D``).
-    n_init, max_iter, tol, reg_covar, init, random_state
-        Passed to :class:`lfdtext.gmr.GMR` (and so to :class:`lfdtext.mixture.GMM`).
+    n_init : int, default 1
+        EM runs from different initialisations (at least 1); the best is
+        kept. Passed to :class:`lfdtext.gmr.GMR` (and so to
+        :class:`lfdtext.mixture.GMM`).
+    max_iter : int, default 100
+        Maximum EM iterations per run. Passed to :class:`lfdtext.gmr.GMR` (and so to
+        :class:`lfdtext.mixture.GMM`).
+    tol : float, default 1e-6
+        Convergence threshold on the mean log-likelihood per sample. Passed
+        to :class:`lfdtext.gmr.GMR` (and so to :class:`lfdtext.mixture.GMM`).
+    reg_covar : float, default 1e-6
+        Added to the diagonal of every covariance. Passed to
+        :class:`lfdtext.gmr.GMR` (and so to :class:`lfdtext.mixture.GMM`).
+    init : {"kmeans++", "kmeans", "random"}, default "kmeans++"
+        First responsibilities. Passed to :class:`lfdtext.gmr.GMR` (and so to
+        :class:`lfdtext.mixture.GMM`).
+    random_state : None, int or numpy.random.Generator
+        Seed of the initialisation. Passed to :class:`lfdtext.gmr.GMR` (and so to
+        :class:`lfdtext.mixture.GMM`).
 
     Attributes
     ----------
@@ -62,7 +81,7 @@ class GMRApproximator(MixtureOfLinearModels):
 
     def __init__(self, n_components: int = 5, *, n_init: int = 1, max_iter: int = 100,
                  tol: float = 1e-6, reg_covar: float = 1e-6, init: str = "kmeans++",
-                 random_state: Any = None) -> None:
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.n_components = n_components
         self.n_init = n_init
         self.max_iter = max_iter
@@ -86,7 +105,7 @@ class GMRApproximator(MixtureOfLinearModels):
         Xa, ya, out1d = self._check_training_data(X, y, self)
         gmr = GMR(**self.get_params()).fit(Xa, ya)
         gmm = gmr.gmm_
-        i, o = gmr.in_idx_, gmr.out_idx_
+        i, o = gmr.in_dims_, gmr.out_dims_
         A, _ = gmr.local_models_
         self.gmr_ = gmr
         self.n_iter_ = int(gmr.n_iter_)

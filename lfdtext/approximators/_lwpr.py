@@ -49,6 +49,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lfdtext.approximators._base import MixtureOfLinearModels
 from lfdtext.base import check_n_features
@@ -100,7 +101,12 @@ class LWPR(MixtureOfLinearModels):
     init_alpha : float, default 50.0
         Initial learning rate of the distance-metric gradient descent (> 0).
     penalty : float, default 1e-6
-        Weight ``gamma >= 0`` of the penalty on large ``D`` in the cost.
+        Weight ``gamma >= 0`` of the term ``gamma / d * sum_ij D_ij^2`` of each
+        receptive field's cost, which keeps the distance metric ``D`` from
+        growing without bound (fields shrinking onto single points). This is
+        a penalty on the metric, not a ridge penalty on regression weights
+        (the ``regularization`` of :class:`RBFN`, :class:`LWR`,
+        :class:`IRFRLS` and :class:`lfdtext.dmp.DMP`), hence its own name.
     w_prune : float, default 1.0
         Two fields both activated above ``w_prune`` (in (0, 1]) cause the
         wider one to be removed; 1 disables pruning.
@@ -108,8 +114,12 @@ class LWPR(MixtureOfLinearModels):
         Adapt only the diagonal of ``M`` (axis-aligned fields).
     update_D : bool, default True
         Adapt the distance metrics at all.
-    init_lambda, final_lambda, tau_lambda : float, default 0.999, 0.99999, 0.9999
-        Forgetting-factor schedule, each in (0, 1].
+    init_lambda : float, default 0.999
+        Initial forgetting factor, in (0, 1].
+    final_lambda : float, default 0.99999
+        Forgetting factor approached as training goes on, in (0, 1].
+    tau_lambda : float, default 0.9999
+        Rate of the schedule from ``init_lambda`` to ``final_lambda``, in (0, 1].
     add_threshold : float, default 0.5
         A projection is added when the last one leaves less than this
         fraction of the previous cross-validation error.
@@ -154,12 +164,12 @@ class LWPR(MixtureOfLinearModels):
     def _full_shapes(self) -> bool:  # the whole factor is adapted unless diag_only
         return not self.diag_only
 
-    def __init__(self, w_gen: float = 0.1, *, init_D: Any = 25.0, init_alpha: float = 50.0,
+    def __init__(self, w_gen: float = 0.1, *, init_D: ArrayLike = 25.0, init_alpha: float = 50.0,
                  penalty: float = 1e-6, w_prune: float = 1.0, diag_only: bool = True,
                  update_D: bool = True, init_lambda: float = 0.999,
                  final_lambda: float = 0.99999, tau_lambda: float = 0.9999,
                  add_threshold: float = 0.5, n_iter: int = 20, shuffle: bool = True,
-                 random_state: Any = None) -> None:
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.w_gen = w_gen
         self.init_D = init_D
         self.init_alpha = init_alpha
@@ -353,32 +363,45 @@ class LWPR(MixtureOfLinearModels):
         if s["update_D"]:
             self._update_metric(f, s, x, w, sn, e_cv_R, e, act, last, rows, d)
 
-        # -- add a projection
+        # -- add a projection where the last one still lowers the leave-one-out error
         if R > 1:
-            can = n_reg < d
-            mse_n = f["sum_ecv2"][rows, last] / np.maximum(f["sum_w"][rows, last], 1e-300) + 1e-10
-            mse_p = (f["sum_ecv2"][rows, prev] / np.maximum(f["sum_w"][rows, prev], 1e-300)
-                     + 1e-10)
-            add = (can & (last > 0) & (mse_n < s["add_threshold"] * mse_p)
-                   & (f["n_data"][rows, last] > 0.99 * f["n_data"][:, 0])
-                   & (f["n_data"][rows, last] * (1.0 - lam[rows, last]) > 0.5))
-            for k in np.flatnonzero(add):
-                j = n_reg[k]
-                f["SSs2"][k, j] = _INIT_S2
-                f["U"][k, j] = np.eye(d)[j]
-                f["P"][k, j] = np.eye(d)[j]
-                f["sum_w"][k, j] = 1e-10
-                f["lam"][k, j] = s["init_lambda"]
-                f["n_data"][k, j] = 0.0
-                f["n_reg"][k] = j + 1
-            act = np.arange(R)[None] < f["n_reg"][:, None]
+            act = self._add_projections(f, s, rows, last, prev, d)
 
         # -- counts and forgetting schedule
         f["n_data"] = np.where(act, f["n_data"] * f["lam"] + 1.0, f["n_data"])
         f["lam"] = np.where(act, s["tau_lambda"] * f["lam"]
                             + s["final_lambda"] * (1.0 - s["tau_lambda"]), f["lam"])
-        for k in _STATE:
-            st[k][idx] = f[k]
+        for name in _STATE:
+            st[name][idx] = f[name]
+
+    @staticmethod
+    def _add_projections(f: dict[str, np.ndarray], s: dict[str, Any], rows: np.ndarray,
+                         last: np.ndarray, prev: np.ndarray, d: int) -> np.ndarray:
+        """Give a field one more PLS direction where its last one helped enough.
+
+        A field with fewer than ``d`` directions gets one when the
+        leave-one-out error of its last direction is below ``add_threshold``
+        times that of the one before, once the last has seen nearly all of
+        the field's data. Returns the new active mask ``(K, R)``.
+        """
+        n_reg, lam = f["n_reg"], f["lam"]
+        can = n_reg < d
+        mse_n = f["sum_ecv2"][rows, last] / np.maximum(f["sum_w"][rows, last], 1e-300) + 1e-10
+        mse_p = (f["sum_ecv2"][rows, prev] / np.maximum(f["sum_w"][rows, prev], 1e-300)
+                 + 1e-10)
+        add = (can & (last > 0) & (mse_n < s["add_threshold"] * mse_p)
+               & (f["n_data"][rows, last] > 0.99 * f["n_data"][:, 0])
+               & (f["n_data"][rows, last] * (1.0 - lam[rows, last]) > 0.5))
+        for k in np.flatnonzero(add):
+            j = n_reg[k]
+            f["SSs2"][k, j] = _INIT_S2
+            f["U"][k, j] = np.eye(d)[j]
+            f["P"][k, j] = np.eye(d)[j]
+            f["sum_w"][k, j] = 1e-10
+            f["lam"][k, j] = s["init_lambda"]
+            f["n_data"][k, j] = 0.0
+            f["n_reg"][k] = j + 1
+        return np.arange(f["SSs2"].shape[1])[None] < f["n_reg"][:, None]
 
     @staticmethod
     def _update_metric(f: dict[str, np.ndarray], s: dict[str, Any], x: np.ndarray,

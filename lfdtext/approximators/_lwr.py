@@ -1,6 +1,7 @@
 """Locally weighted regression (LWR) with fixed normalised Gaussian bases."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -108,7 +109,7 @@ class LWR(MixtureOfLinearModels):
 
     _blocks = ("offsets", "slopes", "positions", "shapes")
 
-    def __init__(self, n_basis: Any = "auto", *, intersection: float = 0.5,
+    def __init__(self, n_basis: int | Sequence[int] | str = "auto", *, intersection: float = 0.5,
                  regularization: float = 0.0) -> None:
         self.n_basis = n_basis
         self.intersection = intersection

@@ -1,6 +1,7 @@
 """Radial basis function network (RBFN): fixed Gaussians, ridge weights."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -52,7 +53,7 @@ class RBFN(MixtureOfLinearModels):
     _normalized = False
     _blocks = ("offsets", "positions", "shapes")
 
-    def __init__(self, n_basis: Any = "auto", *, intersection: float = 0.5,
+    def __init__(self, n_basis: int | Sequence[int] | str = "auto", *, intersection: float = 0.5,
                  regularization: float = 1e-6) -> None:
         self.n_basis = n_basis
         self.intersection = intersection

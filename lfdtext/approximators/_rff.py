@@ -102,8 +102,9 @@ class IRFRLS(MixtureOfLinearModels):
 
     _size_param = "n_features"
 
-    def __init__(self, n_features: int = 50, *, gamma: Any = "scale", regularization: float = 0.1,
-                 random_state: Any = None) -> None:
+    def __init__(self, n_features: int = 50, *, gamma: float | str = "scale",
+                 regularization: float = 0.1,
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.n_features = n_features
         self.gamma = gamma
         self.regularization = regularization
@@ -128,6 +129,7 @@ class IRFRLS(MixtureOfLinearModels):
     def _start(self, Xa: np.ndarray, n_out: int, out1d: bool) -> None:
         d = Xa.shape[1]
         E, g, lam = self._check_params(Xa)
+        assert g is not None   # "scale" is resolved on Xa
         rng = check_random_state(self.random_state)
         omega = rng.normal(0.0, math.sqrt(2.0 * g), size=(E, d))
         phi = rng.uniform(0.0, 2.0 * math.pi, size=E)
@@ -139,7 +141,9 @@ class IRFRLS(MixtureOfLinearModels):
 
     def _update(self, Xa: np.ndarray, ya: np.ndarray) -> None:
         Phi = np.cos(Xa @ self.frequencies_.T + self.phases_)
-        R = np.linalg.qr(np.vstack([self.cholesky_, Phi]), mode="r")
+        # numpy's stub types every mode's result as (Q, R); mode "r" gives R alone
+        stacked = np.vstack([self.cholesky_, Phi])
+        R: np.ndarray = np.linalg.qr(stacked, mode="r")  # type: ignore[assignment]
         R *= np.where(np.diag(R) < 0.0, -1.0, 1.0)[:, None]   # unique factor: positive diagonal
         self._set_state(R, self.phi_y_ + Phi.T @ ya, self.n_samples_seen_ + Xa.shape[0])
 

@@ -30,14 +30,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+import numpy as np
+
 from lfdtext._threads import single_blas_thread
 from lfdtext.persistence import atomic_write
 from lfdtext.experiments._fonts import use_cjk_font
+from lfdtext.experiments._display import book_figure
+from lfdtext.experiments._stats import mean_interval, paired_difference
 
 __all__ = [
     "SCALES",
     "check_scale",
     "use_cjk_font",
+    "book_figure",
+    "mean_interval",
+    "paired_difference",
     "single_blas_thread",
     "Table",
     "Result",
@@ -67,55 +74,104 @@ class Table:
     Cells hold the values themselves (numbers stay numbers, as written to
     CSV); they are formatted only when shown (:meth:`to_markdown`): with the
     column's entry of ``formats`` if it has one (a format spec such as
-    ``".3g"``), else floats to 4 significant digits; ``None`` (no value)
-    shows as a dash and is an empty CSV cell.
+    ``".3g"``), else floats to 3 significant digits; a number that needs an
+    exponent shows as :math:`2.35 \\times 10^{-8}`. ``None`` (no value) shows
+    as a dash and is an empty CSV cell; a NaN or infinite cell is refused when
+    shown (say why a value is missing: use ``None`` and explain it in the
+    caption). A table of more than ``max_rows`` rows shows its first rows and
+    folds the whole table into a dropdown below them.
 
     Attributes
     ----------
     columns : list of str
+        Column names, as in the CSV header and for :meth:`column`.
     rows : list of list
     caption : str
     formats : dict of str to str
         Format spec of some columns, by name.
+    labels : dict of str to str
+        Header shown for some columns (MyST Markdown, e.g. ``"$\\Sigma_0$"``),
+        by name; the CSV keeps the plain name.
+    max_rows : int, default 15
+    name : str
+        Label of the numbered table in the book (``{numref}`` target); shown
+        with its caption as a numbered table when given a caption.
     """
 
     columns: Sequence[str]
-    rows: list[Sequence[Any]] = field(default_factory=list)
+    rows: Sequence[Sequence[Any]] = field(default_factory=list)
     caption: str = ""
     formats: dict[str, str] = field(default_factory=dict)
+    labels: dict[str, str] = field(default_factory=dict)
+    max_rows: int = 15
+    name: str = ""
 
     def __post_init__(self) -> None:
         self.columns = list(self.columns)
+        self.rows = [list(r) for r in self.rows]
         for r in self.rows:
             if len(r) != len(self.columns):
                 raise ValueError(
                     f"rows: every row needs {len(self.columns)} values, got {len(r)}"
                 )
         self.formats = dict(self.formats)
-        unknown = sorted(set(self.formats) - set(self.columns))
-        if unknown:
-            raise ValueError(f"formats: {unknown} are not columns of the table")
+        self.labels = dict(self.labels)
+        for name, given in (("formats", self.formats), ("labels", self.labels)):
+            unknown = sorted(set(given) - set(self.columns))
+            if unknown:
+                raise ValueError(f"{name}: {unknown} are not columns of the table")
+        if not isinstance(self.max_rows, int) or self.max_rows < 1:
+            raise ValueError(f"max_rows must be a positive int, got {self.max_rows!r}")
 
     @staticmethod
-    def _fmt(v: Any, spec: str | None = None) -> str:
+    def _fmt(v: Any, spec: str | None = None, math: bool = True) -> str:
         if v is None:
             return "—"
-        if spec is not None:
-            return format(v, spec)
-        if isinstance(v, float):
-            return f"{v:.4g}"
-        return str(v)
+        if isinstance(v, (float, np.floating)) and not np.isfinite(v):
+            raise ValueError(f"a cell holds {v}: give None and say in the caption why")
+        if spec is None:
+            if not isinstance(v, (float, np.floating)):
+                return str(v)
+            spec = ".3g"
+        text = format(v, spec)
+        mant, e, exp = text.partition("e")
+        if math and e and mant.lstrip("+-").replace(".", "").isdigit():
+            return f"${mant} \\times 10^{{{int(exp)}}}$"
+        return text
 
-    def to_markdown(self, with_caption: bool = False) -> str:
-        """The table as GitHub-flavoured Markdown, after its caption in bold if ``with_caption``."""
-        head = "| " + " | ".join(self.columns) + " |"
+    def _markdown_rows(self, rows: Sequence[Sequence[Any]], math: bool) -> str:
+        names = [self.labels.get(c, c) if math else c for c in self.columns]
+        head = "| " + " | ".join(names) + " |"
         sep = "| " + " | ".join("---" for _ in self.columns) + " |"
         specs = [self.formats.get(c) for c in self.columns]
-        body = ["| " + " | ".join(self._fmt(v, s) for v, s in zip(r, specs)) + " |"
-                for r in self.rows]
-        table = "\n".join([head, sep, *body])
+        body = []
+        for i, r in enumerate(rows):
+            try:
+                body.append("| " + " | ".join(self._fmt(v, s, math) for v, s in zip(r, specs))
+                            + " |")
+            except ValueError as exc:
+                raise ValueError(f"table {self.caption or self.columns}: row {i}: {exc}"
+                                 ) from None
+        return "\n".join([head, sep, *body])
+
+    def to_markdown(self, with_caption: bool = False, *, book: bool = True) -> str:
+        """The table as MyST Markdown, after its caption in bold if ``with_caption``.
+
+        For the book (``book=True``) exponents are typeset and, beyond
+        ``max_rows`` rows, the first rows are shown and the whole table is
+        folded into a dropdown under them; else (a terminal) every row is
+        shown with plain numbers.
+        """
+        if not book:
+            table = self._markdown_rows(self.rows, math=False)
+            return f"**{self.caption}**\n\n{table}" if with_caption and self.caption else table
+        table = self._markdown_rows(self.rows[: self.max_rows], math=True)
         if with_caption and self.caption:
-            return f"**{self.caption}**\n\n{table}"
+            name = f":name: {self.name}\n" if self.name else ""
+            table = f"::::{{table}} {self.caption}\n{name}\n{table}\n::::"
+        if len(self.rows) > self.max_rows:
+            table += (f"\n\n:::{{dropdown}} All {len(self.rows)} rows\n"
+                      f"{self._markdown_rows(self.rows, math=True)}\n:::")
         return table
 
     def to_csv(self, path: str | os.PathLike) -> None:
@@ -160,15 +216,21 @@ class Result:
         written: list[Path] = []
         for name, table in self.tables.items():
             table.to_csv(out / f"{name}.csv")
-            text = (table.to_markdown(with_caption=True) + "\n").encode("utf-8")
-            atomic_write(out / f"{name}.md", lambda fh, text=text: fh.write(text))
+            text = (table.to_markdown(with_caption=True, book=False) + "\n").encode("utf-8")
+            atomic_write(out / f"{name}.md", _bytes_writer(text))
             written += [out / f"{name}.csv", out / f"{name}.md"]
         for name, fig in self.figures.items():
-            atomic_write(out / f"{name}.png",
-                         lambda fh, fig=fig: fig.savefig(fh, format="png", dpi=120,
-                                                         bbox_inches="tight"))
+            atomic_write(out / f"{name}.png", _png_writer(fig))
             written.append(out / f"{name}.png")
         return written
+
+
+def _bytes_writer(data: bytes) -> Callable[[Any], object]:
+    return lambda fh: fh.write(data)
+
+
+def _png_writer(fig: Any) -> Callable[[Any], object]:
+    return lambda fh: fig.savefig(fh, format="png", dpi=120, bbox_inches="tight")
 
 
 def register(name: str, summary: str) -> Callable[[Callable[..., Result]], Callable[..., Result]]:

@@ -18,11 +18,14 @@ __all__ = ["VARIABILITY", "figure8_demonstrations", "letter_demonstrations"]
 
 
 #: Variation between the figure-8 demonstrations. ``"low"``: width and height
-#: +-5 % each, duration +-8 %, a timing warp of 3 %, 0.5 mm tremor, nothing else. ``"human"``, as
-#: varied as a person's repeats of a drawn figure: size +-15 % and aspect +-8 %,
-#: placement on the pad N(0, 1.5 cm) per axis, slant +-6 degrees, duration
-#: +-15 % and a timing warp of 10 % in two harmonics, 1 mm tremor.
-VARIABILITY = {
+#: +-5 % each, duration +-8 %, a timing warp of 3 %, 0.5 mm tremor, nothing else. ``"human"``:
+#: size +-15 % and aspect +-8 %, placement on the pad N(0, 1.5 cm) per axis, slant +-6 degrees,
+#: duration +-15 % and a timing warp of 10 % in two harmonics, 1 mm tremor. These amounts are a
+#: choice, not a measurement (the paper gives none); they exceed the variation of the real
+#: handwriting of the letter G in the 2-D letters data (size: coefficient of variation 3.8 %
+#: against 8.7 % here; placement: 1.6 % of the letter's size against 6.7 % here), which the
+#: QGMR experiments chapter measures beside them.
+VARIABILITY: dict[str, dict[str, Any]] = {
     "low": {"size": 0.0, "aspect": 0.05, "offset": 0.0, "slant_deg": 0.0, "duration": 0.08,
             "warp": (0.03, 0.0), "tremor": 5e-4},
     "human": {"size": 0.15, "aspect": 0.08, "offset": 0.015, "slant_deg": 6.0, "duration": 0.15,
@@ -91,7 +94,7 @@ def figure8_demonstrations(n_demos: int, rate_hz: float, *, n_loops: int = 3,
 
 def letter_demonstrations(n_demos: int, letter: str = "G") -> tuple[list[np.ndarray], float]:
     """The first ``n_demos`` real demonstrations of a letter (pen positions)."""
-    demos = load_letters2d(letter)
+    demos = np.asarray(load_letters2d(letter), dtype=float)   # one letter: (n, T, 2)
     return [d.copy() for d in demos[:n_demos]], LETTERS2D_DT
 
 

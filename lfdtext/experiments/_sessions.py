@@ -24,7 +24,7 @@ def model_bytes(model: Any) -> np.ndarray:
     return np.frombuffer(buf.getvalue(), dtype=np.uint8).copy()
 
 
-def model_from_bytes(cls: type, data: np.ndarray) -> Any:
+def model_from_bytes(cls: Any, data: np.ndarray) -> Any:
     """The model of class ``cls`` that :func:`model_bytes` turned into ``data``."""
     data = np.asarray(data)
     if data.dtype != np.uint8 or data.ndim != 1:

@@ -21,6 +21,10 @@ the beginning and agree at the end (:func:`push_demos`). From them:
     LQR whose tracking cost is weighed by ``Sigma(t)^{-1}``
     (:func:`lfdtext.dsgmr.lqr_track`).
 
+The GMRs are trained on every ``FIT_EVERY``-th time step. Every measure is
+kept per data set (seeds 0, 1, ...; 10 at the default scale), so that the
+chapter reads each comparison as a mean with its interval over the data sets.
+
 Each controller runs once undisturbed from the mean start and once for
 each push: a force pulse of ``PUSH_FORCE`` for ``PUSH_DURATION`` seconds,
 normal to the undisturbed path, starting at one of the push times. The
@@ -44,8 +48,8 @@ path, are measured as for the point mass.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -58,22 +62,36 @@ from lfdtext.planar import hermite_path, min_jerk
 from lfdtext.robot.workspace import WritingPad, default_pad
 from lfdtext.validation import check_array, check_float, check_int
 
-__all__ = ["SETTINGS", "CONTROLLERS", "ROBOT_CONTROLLERS", "push_demos", "fit_controllers",
-           "push_force", "return_time", "pad_origin", "to_pad", "robot_gains", "RobotSetup",
-           "robot_push_test", "RobotPushData", "PushData", "compute", "tables", "figures", "run"]
+if TYPE_CHECKING:
+    from lfdtext.robot.impedance import ImpedanceResult
+
+__all__ = ["SETTINGS", "CONTROLLERS", "ROBOT_CONTROLLERS", "push_demos", "Controllers",
+           "fit_controllers", "push_force", "return_time", "pad_origin", "to_pad",
+           "robot_gains", "RobotSetup", "RobotRuns", "robot_push_test", "RobotPushData",
+           "PushExample", "PushData", "compute", "tables", "figures", "run"]
 
 #: Experiment settings per scale.
 SETTINGS: dict[str, dict[str, Any]] = {
-    "default": dict(n_sets=3, n_demos=8, push_times=tuple(np.round(np.arange(0.1, 1.71, 0.2), 2)),
+    "default": dict(n_sets=10, n_demos=8,
+                    push_times=tuple(np.round(np.arange(0.1, 1.71, 0.2), 2)),
                     robot_sets=1, robot_push_times=()),
-    "full": dict(n_sets=20, n_demos=16, push_times=tuple(np.round(np.arange(0.1, 1.76, 0.05), 2)),
-                 robot_sets=4, robot_push_times=tuple(np.round(np.arange(0.1, 1.71, 0.2), 2))),
+    "full": dict(n_sets=20, n_demos=16,
+                 push_times=tuple(np.round(np.arange(0.1, 1.76, 0.05), 2)),
+                 robot_sets=10, robot_push_times=tuple(np.round(np.arange(0.1, 1.71, 0.2), 2))),
 }
-"""``robot_sets`` of the data sets are also run on the iiwa, pushed at ``EARLY``,
-``LATE`` and at ``robot_push_times``."""
+"""``n_sets`` data sets (seeds 0, 1, ...) for the point mass, 10 at the default
+scale so that every comparison rests on 10 draws; the first ``robot_sets`` of
+them are also run on the iiwa (one at the default scale, for its cost: about
+5 s a data set), pushed at ``EARLY``, ``LATE`` and at ``robot_push_times``."""
 
 N_STEPS, DURATION = 200, 2.0
 N_COMPONENTS = 12
+#: The GMRs are trained on every ``FIT_EVERY``-th time step of the
+#: demonstrations (they are evaluated at every step). Chosen for cost, not by
+#: result: on data set 0, one fit on all 200 steps took 1.7 s and stopped at
+#: ``max_iter=300`` unconverged, on every second step 0.32 s (converged after
+#: 124 iterations).
+FIT_EVERY = 2
 START = np.array([-1.0, 0.0, 0.0])          # nominal start pose (x, y, heading)
 TARGET = np.array([1.0, 0.0, np.pi / 2])    # the target pose, the same for every demonstration
 START_SD, HEADING_SD, NOISE = 0.15, np.radians(20.0), 0.002
@@ -112,23 +130,51 @@ def push_demos(n_demos: int = 8, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
 
 
 def _time_gmr(t: np.ndarray, X: np.ndarray, seed: int) -> GMR:
+    T = np.tile(t[::FIT_EVERY], len(X))[:, None]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)       # EM convergence at max_iter
         return GMR(N_COMPONENTS, max_iter=300, random_state=seed).fit(
-            np.tile(t, len(X))[:, None], X.reshape(-1, X.shape[-1]))
+            T, X[:, ::FIT_EVERY].reshape(-1, X.shape[-1]))
 
 
-def fit_controllers(t: np.ndarray, X: np.ndarray, seed: int = 0) -> dict[str, Any]:
-    """Attractor paths, gains and covariances of the three controllers.
+@dataclass(frozen=True)
+class Controllers:
+    """The three controllers fitted to one data set (:func:`fit_controllers`).
 
-    Returns a dict with ``mean`` and ``cov`` (the positions' GMR, (T, 2),
-    (T, 2, 2)), ``K_P`` and ``K_V`` (T, 2, 2) of the variable-stiffness
-    spring, ``t_run`` (T + H,) the times of a run (the movement, then
-    ``HOLD`` seconds holding the mean end point: at rest the attractor is
-    the position itself), and per controller, over
-    ``t_run``, the path it follows in ``target`` (the attractor for the
-    springs, the positions' mean for the LQR) and, for the springs, its
-    gains in ``gains``.
+    Attributes
+    ----------
+    mean : ndarray of shape (T, 2)
+        The positions' GMR mean.
+    cov : ndarray of shape (T, 2, 2)
+        The positions' GMR covariance.
+    K_P, K_V : ndarray of shape (T, 2, 2)
+        Gains of the variable-stiffness spring along the movement.
+    t_run : ndarray of shape (T + H,)
+        Times of a run: the movement, then ``HOLD`` seconds holding the mean
+        end point (at rest the attractor is the position itself).
+    target : dict of str to ndarray of shape (T + H, 2)
+        Per controller, the path it follows over ``t_run`` (the attractor for
+        the springs, the positions' mean for the LQR).
+    cov_run : ndarray of shape (T + H, 2, 2)
+        The positions' covariance over ``t_run`` (the LQR's weights).
+    gains : dict of str to (ndarray, ndarray)
+        Per spring, ``K_P`` and ``K_V`` over ``t_run``, each (T + H, 2, 2).
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+    K_P: np.ndarray
+    K_V: np.ndarray
+    t_run: np.ndarray
+    target: dict[str, np.ndarray]
+    cov_run: np.ndarray
+    gains: dict[str, tuple[np.ndarray, np.ndarray]]
+
+
+def fit_controllers(t: np.ndarray, X: np.ndarray, seed: int = 0) -> Controllers:
+    """Attractor paths, gains and covariances of the three controllers (:class:`Controllers`).
+
+    ``t`` (T,) and ``X`` (M, T, 2) are the demonstrations of :func:`push_demos`.
     """
     dt = t[1] - t[0]
     mean, cov = attractor_path(_time_gmr(t, X, seed), t)
@@ -139,27 +185,32 @@ def fit_controllers(t: np.ndarray, X: np.ndarray, seed: int = 0) -> dict[str, An
     Y0 = np.stack([virtual_attractor(x, dt, K_FIXED, k_v) for x in X])
     target_fixed = attractor_path(_time_gmr(t, Y0, seed), t)[0]
     n_hold = int(round(HOLD / dt))
-    hold = lambda a: np.concatenate([a, np.repeat(a[-1:], n_hold, axis=0)])
-    # at rest the attractor is the position itself: hold the mean end point
-    # (the attractors' last points carry the noise of second differences)
-    rest = lambda a: np.concatenate([a, np.repeat(mean[-1:], n_hold, axis=0)])
+
+    def hold(a: np.ndarray) -> np.ndarray:
+        return np.concatenate([a, np.repeat(a[-1:], n_hold, axis=0)])
+
+    def rest(a: np.ndarray) -> np.ndarray:
+        # at rest the attractor is the position itself: hold the mean end point
+        # (the attractors' last points carry the noise of second differences)
+        return np.concatenate([a, np.repeat(mean[-1:], n_hold, axis=0)])
+
     eye = np.broadcast_to(np.eye(2), (t.size + n_hold, 2, 2))
-    return dict(mean=mean, cov=cov, K_P=K_P, K_V=K_V,
-                t_run=t[0] + dt * np.arange(t.size + n_hold),
-                target={CONTROLLERS[0]: rest(target_var), CONTROLLERS[1]: rest(target_fixed),
-                        CONTROLLERS[2]: rest(mean)},
-                cov_run=hold(cov),
-                gains={CONTROLLERS[0]: (hold(K_P), hold(K_V)),
-                       CONTROLLERS[1]: (K_FIXED * eye, k_v * eye)})
+    return Controllers(
+        mean=mean, cov=cov, K_P=K_P, K_V=K_V, t_run=t[0] + dt * np.arange(t.size + n_hold),
+        target={CONTROLLERS[0]: rest(target_var), CONTROLLERS[1]: rest(target_fixed),
+                CONTROLLERS[2]: rest(mean)},
+        cov_run=hold(cov),
+        gains={CONTROLLERS[0]: (hold(K_P), hold(K_V)),
+               CONTROLLERS[1]: (K_FIXED * eye, k_v * eye)})
 
 
-def _run(name: str, fitted: dict[str, Any], dt: float, force: np.ndarray | None) -> np.ndarray:
-    x0 = fitted["mean"][0]
+def _run(name: str, fitted: Controllers, dt: float, force: np.ndarray | None) -> np.ndarray:
+    x0 = fitted.mean[0]
     if name == CONTROLLERS[2]:
-        return lqr_track(fitted["target"][name], fitted["cov_run"], dt, CONTROL_COST, x0=x0,
+        return lqr_track(fitted.target[name], fitted.cov_run, dt, CONTROL_COST, x0=x0,
                          force=force)[0]
-    K_P, K_V = fitted["gains"][name]
-    return simulate(fitted["target"][name], K_P, K_V, dt, x0=x0, force=force)[0]
+    K_P, K_V = fitted.gains[name]
+    return simulate(fitted.target[name], K_P, K_V, dt, x0=x0, force=force)[0]
 
 
 def push_force(path: np.ndarray, t: np.ndarray, t_push: float) -> np.ndarray:
@@ -246,9 +297,51 @@ def robot_gains(K2: Any, V2: Any, pad: WritingPad) -> tuple[np.ndarray, np.ndarr
     return R @ K @ R.T, R @ V @ R.T
 
 
-@dataclass
+@dataclass(frozen=True)
+class RobotRuns:
+    """The push test of one data set on the iiwa (:func:`robot_push_test`; lengths in m).
+
+    Attributes
+    ----------
+    t : ndarray of shape (N,)
+        The simulation times (s).
+    X : ndarray of shape (M, T, 3)
+        The demonstrations on the pad.
+    mean : ndarray of shape (T, 3)
+        Their mean.
+    K_P : ndarray of shape (T, 3, 3)
+        The variable spring's stiffness on the robot (N/m).
+    free : dict of str to ImpedanceResult
+        Per spring, the undisturbed run.
+    pushed : dict of str to dict of float to ImpedanceResult
+        Per spring and push time, the pushed run.
+    peak, returns : dict of str to ndarray of shape (n_push,)
+        Per spring, peak deviation from the undisturbed run (m) and return time (s).
+    nominal_rmse : dict of str to float
+        Per spring, RMSE of the undisturbed pen tip to the demonstrations' mean.
+    point_mass_rmse : dict of str to float
+        Per spring, RMSE of the undisturbed pen tip to the point mass's run put
+        on the pad, over the whole run (NaN-free; empty without ``point_mass``).
+    orientation_error : float
+        Largest tilt of the pen from the held orientation over all runs (rad).
+    """
+
+    t: np.ndarray
+    X: np.ndarray
+    mean: np.ndarray
+    K_P: np.ndarray
+    free: dict[str, ImpedanceResult]
+    pushed: dict[str, dict[float, ImpedanceResult]]
+    peak: dict[str, np.ndarray]
+    returns: dict[str, np.ndarray]
+    nominal_rmse: dict[str, float]
+    point_mass_rmse: dict[str, float]
+    orientation_error: float
+
+
+@dataclass(frozen=True)
 class RobotPushData:
-    """The push test on the iiwa (lengths in m).
+    """The push test on the iiwa over the first ``robot_sets`` data sets (lengths in m).
 
     Attributes
     ----------
@@ -263,17 +356,22 @@ class RobotPushData:
         put on the pad (m), over the whole run: what the arm changes.
     orientation_error : ndarray of shape (n_sets,)
         Largest tilt of the pen from the held orientation over all runs (rad).
-    example : dict
-        First data set: times, demonstrations on the pad, gains and the runs.
+    example : RobotRuns or None
+        The first data set's runs (None when no data set runs on the robot).
     """
 
     push_times: np.ndarray
-    peak: dict[str, np.ndarray] = field(default_factory=dict)
-    returns: dict[str, np.ndarray] = field(default_factory=dict)
-    nominal_rmse: dict[str, np.ndarray] = field(default_factory=dict)
-    point_mass_rmse: dict[str, np.ndarray] = field(default_factory=dict)
-    orientation_error: np.ndarray | None = None
-    example: dict[str, Any] = field(default_factory=dict)
+    peak: dict[str, np.ndarray]
+    returns: dict[str, np.ndarray]
+    nominal_rmse: dict[str, np.ndarray]
+    point_mass_rmse: dict[str, np.ndarray]
+    orientation_error: np.ndarray
+    example: RobotRuns | None
+
+    @property
+    def n_sets(self) -> int:
+        """How many data sets ran on the robot."""
+        return int(self.orientation_error.size)
 
 
 class RobotSetup:
@@ -290,12 +388,37 @@ class RobotSetup:
     def start(self, x0: np.ndarray) -> np.ndarray:
         """Joint configuration with the pen tip at ``x0`` (3,), perpendicular to the pad."""
         from lfdtext.robot.ik import inverse_kinematics
-        return inverse_kinematics(self.sim.arm, x0, orientations=self.pad.pen_orientation())
+        q = inverse_kinematics(self.sim.arm, x0, orientations=self.pad.pen_orientation())
+        return q[0] if isinstance(q, tuple) else q
 
 
-def robot_push_test(robot: RobotSetup, t: np.ndarray, X: np.ndarray, fitted: dict[str, Any],
+def _rmse(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, -1))))
+
+
+def _robot_pushes(robot: RobotSetup, free: ImpedanceResult, push_times: np.ndarray,
+                  go: Callable[..., ImpedanceResult]
+                  ) -> tuple[dict[float, ImpedanceResult], np.ndarray, np.ndarray]:
+    """Each push of ``push_times`` on one spring: the runs, peak deviations and return times."""
+    pad = robot.pad
+    uv_free = pad.to_pad(free.x)[0]
+    runs: dict[float, ImpedanceResult] = {}
+    peak, ret = np.empty(len(push_times)), np.empty(len(push_times))
+    for j, tp in enumerate(push_times):
+        f2 = push_force(uv_free, free.t, tp)
+        d2 = f2[np.flatnonzero(np.any(f2 != 0, axis=1))[0]] / PUSH_FORCE
+        F = ROBOT_PUSH_FORCE * (d2[0] * pad.u_axis + d2[1] * pad.v_axis)
+        pushed = go(F, (tp - 1e-9, tp + PUSH_DURATION - 1e-9))
+        dev = np.linalg.norm(pushed.x - free.x, axis=1)
+        peak[j] = dev.max()
+        ret[j] = return_time(dev, free.t, tp + PUSH_DURATION)
+        runs[float(tp)] = pushed
+    return runs, peak, ret
+
+
+def robot_push_test(robot: RobotSetup, t: np.ndarray, X: np.ndarray, fitted: Controllers,
                     push_times: Any, point_mass: dict[str, np.ndarray] | None = None
-                    ) -> dict[str, Any]:
+                    ) -> RobotRuns:
     """The push test of one data set on the iiwa, for both DS-GMR springs.
 
     The demonstrations (M, T, 2), their fitted controllers
@@ -309,65 +432,71 @@ def robot_push_test(robot: RobotSetup, t: np.ndarray, X: np.ndarray, fitted: dic
     each push time, in the pad plane, normal to the undisturbed path.
     ``point_mass`` (optional) holds each spring's undisturbed point-mass run
     (``t_run`` rows, 2 columns), to measure how far the robot's tip is from it.
-
-    Returns
-    -------
-    dict
-        ``t`` (the simulation times), ``X`` (the demonstrations on the pad,
-        (M, T, 3)), ``mean`` (their mean, (T, 3)), ``K_P`` (the variable
-        spring's robot stiffness, (T, 3, 3)), ``runs`` (per spring: ``None``
-        and each push time to an :class:`~lfdtext.robot.impedance.ImpedanceResult`),
-        ``peak``, ``returns`` (per spring, (n_push,)), ``nominal_rmse`` (per
-        spring), ``point_mass_rmse`` (per spring, m; only with ``point_mass``) and
-        ``orientation_error`` (rad).
+    Returns the runs and their measures (:class:`RobotRuns`).
     """
     pad = robot.pad
-    origin = pad_origin(fitted["mean"])
-    t_run = fitted["t_run"]
-    Xw = np.stack([to_pad(x, origin, pad) for x in X])
+    push_times = check_array(push_times, "push_times", ndim=1)
+    origin = pad_origin(fitted.mean)
+    t_run = fitted.t_run
     mean_w = to_pad(X.mean(axis=0), origin, pad)
-    q0 = robot.start(to_pad(fitted["mean"][:1], origin, pad)[0])
+    q0 = robot.start(to_pad(fitted.mean[:1], origin, pad)[0])
     R_pen = pad.pen_orientation()
-    out: dict[str, Any] = dict(X=Xw, mean=mean_w, runs={}, peak={}, returns={},
-                               nominal_rmse={}, point_mass_rmse={}, orientation_error=0.0)
+    free, pushed, peak, returns = {}, {}, {}, {}
+    nominal, to_point_mass = {}, {}
+    worst, K_var = 0.0, np.empty(0)
     for c in ROBOT_CONTROLLERS:
-        path = to_pad(fitted["target"][c], origin, pad)
-        K, V = robot_gains(*fitted["gains"][c], pad)
+        path = to_pad(fitted.target[c], origin, pad)
+        K, V = robot_gains(*fitted.gains[c], pad)
         if c == ROBOT_CONTROLLERS[0]:
-            out["K_P"] = K[:t.size]
+            K_var = K[:t.size]
 
-        def go(force=None, window=None):
+        def go(force: Any = None, window: Any = None, path: np.ndarray = path,
+               K: np.ndarray = K, V: np.ndarray = V) -> ImpedanceResult:
             return robot.controller.simulate(t_run, path, K, V, q_init=q0,
                                              velocity=np.zeros_like(path), orientation=R_pen,
                                              force=force, window=window)
 
-        free = go()
-        out["t"] = free.t
-        out["nominal_rmse"][c] = float(np.sqrt(np.mean(np.sum((free.at(t) - mean_w) ** 2, -1))))
+        free[c] = go()
+        nominal[c] = _rmse(free[c].at(t), mean_w)
         if point_mass is not None:
-            pm = to_pad(point_mass[c], origin, pad)
-            out["point_mass_rmse"][c] = float(np.sqrt(np.mean(np.sum((free.at(t_run) - pm) ** 2,
-                                                                     -1))))
-        uv_free = pad.to_pad(free.x)[0]
-        runs = {None: free}
-        peak, ret = np.empty(len(push_times)), np.empty(len(push_times))
-        worst = float(free.orientation_error.max())
-        for j, tp in enumerate(push_times):
-            f2 = push_force(uv_free, free.t, tp)
-            d2 = f2[np.flatnonzero(np.any(f2 != 0, axis=1))[0]] / PUSH_FORCE
-            F = ROBOT_PUSH_FORCE * (d2[0] * pad.u_axis + d2[1] * pad.v_axis)
-            pushed = go(F, (tp - 1e-9, tp + PUSH_DURATION - 1e-9))
-            dev = np.linalg.norm(pushed.x - free.x, axis=1)
-            peak[j] = dev.max()
-            ret[j] = return_time(dev, free.t, tp + PUSH_DURATION)
-            worst = max(worst, float(pushed.orientation_error.max()))
-            runs[tp] = pushed
-        out["runs"][c], out["peak"][c], out["returns"][c] = runs, peak, ret
-        out["orientation_error"] = max(out["orientation_error"], worst)
-    return out
+            to_point_mass[c] = _rmse(free[c].at(t_run), to_pad(point_mass[c], origin, pad))
+        pushed[c], peak[c], returns[c] = _robot_pushes(robot, free[c], push_times, go)
+        worst = max([worst, float(free[c].orientation_error.max())]
+                    + [float(r.orientation_error.max()) for r in pushed[c].values()])
+    return RobotRuns(t=free[ROBOT_CONTROLLERS[0]].t,
+                     X=np.stack([to_pad(x, origin, pad) for x in X]), mean=mean_w, K_P=K_var,
+                     free=free, pushed=pushed, peak=peak, returns=returns,
+                     nominal_rmse=nominal, point_mass_rmse=to_point_mass,
+                     orientation_error=worst)
 
 
-@dataclass
+@dataclass(frozen=True)
+class PushExample:
+    """The first data set, for the figures.
+
+    Attributes
+    ----------
+    t : ndarray of shape (T,)
+    X : ndarray of shape (M, T, 2)
+        The demonstrations.
+    fitted : Controllers
+    free : dict of str to ndarray of shape (T + H, 2)
+        Per controller, the undisturbed run.
+    pushed : dict of str to dict of float to ndarray of shape (T + H, 2)
+        Per controller, the runs pushed at ``EARLY`` and ``LATE``.
+    demo_var : ndarray of shape (T,)
+        The demonstrations' total variance (trace of their sample covariance).
+    """
+
+    t: np.ndarray
+    X: np.ndarray
+    fitted: Controllers
+    free: dict[str, np.ndarray]
+    pushed: dict[str, dict[float, np.ndarray]]
+    demo_var: np.ndarray
+
+
+@dataclass(frozen=True)
 class PushData:
     """The experiment's numbers.
 
@@ -385,7 +514,7 @@ class PushData:
         Spearman rank correlation, along the movement, between the
         demonstrations' total variance (trace of their sample covariance)
         and the trace of ``K_P(t)``.
-    example : dict
+    example : PushExample
         First data set: demonstrations, fitted controllers, undisturbed and
         pushed runs at ``EARLY`` and ``LATE`` for the figures.
     robot : RobotPushData
@@ -395,13 +524,18 @@ class PushData:
 
     scale: str
     push_times: np.ndarray
-    peak: dict[str, np.ndarray] = field(default_factory=dict)
-    returns: dict[str, np.ndarray] = field(default_factory=dict)
-    final: dict[str, np.ndarray] = field(default_factory=dict)
-    nominal_rmse: dict[str, np.ndarray] = field(default_factory=dict)
-    variance_stiffness: np.ndarray | None = None
-    example: dict[str, Any] = field(default_factory=dict)
-    robot: RobotPushData | None = None
+    peak: dict[str, np.ndarray]
+    returns: dict[str, np.ndarray]
+    final: dict[str, np.ndarray]
+    nominal_rmse: dict[str, np.ndarray]
+    variance_stiffness: np.ndarray
+    example: PushExample
+    robot: RobotPushData
+
+    @property
+    def n_sets(self) -> int:
+        """How many data sets the point mass ran on."""
+        return int(self.variance_stiffness.size)
 
 
 def _spearman(a: np.ndarray, b: np.ndarray) -> float:
@@ -410,246 +544,301 @@ def _spearman(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(ra, rb)[0, 1])
 
 
+def _demo_variance(X: np.ndarray) -> np.ndarray:
+    d = X - X.mean(axis=0)
+    return np.trace(np.einsum("mti,mtj->tij", d, d) / (len(X) - 1), axis1=1, axis2=2)
+
+
+def _point_mass_set(t: np.ndarray, X: np.ndarray, fitted: Controllers, times: np.ndarray,
+                    ) -> tuple[dict[str, np.ndarray], dict[str, dict[float, np.ndarray]],
+                               dict[str, np.ndarray]]:
+    """One data set's push test on the point mass.
+
+    Returns the undisturbed runs, the runs pushed at ``EARLY`` and ``LATE``,
+    and per controller a (4, n_push) array: nominal RMSE (broadcast), peak
+    deviation, deviation at the end of the movement and return time.
+    """
+    dt = t[1] - t[0]
+    demo_mean = X.mean(axis=0)
+    free: dict[str, np.ndarray] = {}
+    pushed: dict[str, dict[float, np.ndarray]] = {}
+    measures: dict[str, np.ndarray] = {}
+    for c in CONTROLLERS:
+        free[c] = _run(c, fitted, dt, None)
+        pushed[c] = {}
+        m = np.empty((4, times.size))
+        m[0] = _rmse(free[c][:t.size], demo_mean)
+        for j, tp in enumerate(times):
+            run = _run(c, fitted, dt, push_force(free[c], fitted.t_run, tp))
+            dev = np.linalg.norm(run - free[c], axis=1)
+            m[1:, j] = dev.max(), dev[t.size - 1], return_time(dev, fitted.t_run,
+                                                                tp + PUSH_DURATION)
+            if tp in (EARLY, LATE):
+                pushed[c][float(tp)] = run
+        measures[c] = m
+    return free, pushed, measures
+
+
+def _robot_data(robot: RobotSetup | None, sets: list[tuple[np.ndarray, np.ndarray, Controllers,
+                                                            dict[str, np.ndarray]]],
+                times: np.ndarray) -> RobotPushData:
+    """The push test on the robot of the data sets ``sets`` (t, X, fitted, free runs)."""
+    outs = [robot_push_test(robot, t, X, fitted, times, {c: free[c] for c in ROBOT_CONTROLLERS})
+            for t, X, fitted, free in sets] if robot is not None else []
+    n = len(outs)
+
+    def stack(key: str, shape: tuple[int, ...]) -> dict[str, np.ndarray]:
+        return {c: np.array([getattr(o, key)[c] for o in outs], dtype=float).reshape(shape)
+                for c in ROBOT_CONTROLLERS}
+
+    return RobotPushData(push_times=times, peak=stack("peak", (n, times.size)),
+                         returns=stack("returns", (n, times.size)),
+                         nominal_rmse=stack("nominal_rmse", (n,)),
+                         point_mass_rmse=stack("point_mass_rmse", (n,)),
+                         orientation_error=np.array([o.orientation_error for o in outs],
+                                                    dtype=float),
+                         example=outs[0] if outs else None)
+
+
 def compute(scale: str = "default", progress: bool = False) -> PushData:
     """Run the push test at ``scale`` (see :data:`SETTINGS`)."""
     cfg = SETTINGS[check_scale(scale)]
     n_sets = cfg["n_sets"]
     times = np.array(sorted(set(cfg["push_times"]) | {EARLY, LATE}), dtype=float)
-    res = PushData(scale=scale, push_times=times)
-    for c in CONTROLLERS:
-        res.peak[c] = np.empty((n_sets, times.size))
-        res.returns[c] = np.empty((n_sets, times.size))
-        res.final[c] = np.empty((n_sets, times.size))
-        res.nominal_rmse[c] = np.empty(n_sets)
-    res.variance_stiffness = np.empty(n_sets)
     n_robot = min(cfg["robot_sets"], n_sets)
-    r_times = np.array(sorted(set(cfg["robot_push_times"]) | {EARLY, LATE}), dtype=float)
-    robot = RobotSetup() if n_robot else None
-    res.robot = RobotPushData(push_times=r_times, orientation_error=np.empty(n_robot))
-    for c in ROBOT_CONTROLLERS:
-        res.robot.peak[c] = np.empty((n_robot, r_times.size))
-        res.robot.returns[c] = np.empty((n_robot, r_times.size))
-        res.robot.nominal_rmse[c] = np.empty(n_robot)
-        res.robot.point_mass_rmse[c] = np.empty(n_robot)
-    sets = range(n_sets)
+    measures = {c: np.empty((4, n_sets, times.size)) for c in CONTROLLERS}
+    rho = np.empty(n_sets)
+    robot_sets = []
+    sets: Iterable[int] = range(n_sets)
     if progress:
         from tqdm import tqdm
         sets = tqdm(sets, desc="push-test data sets")
+    example = None
     for s in sets:
         t, X = push_demos(cfg["n_demos"], seed=s)
-        dt = t[1] - t[0]
         fitted = fit_controllers(t, X, seed=s)
-        demo_mean = X.mean(axis=0)
-        demo_var = np.trace(np.einsum("mti,mtj->tij", X - demo_mean, X - demo_mean)
-                            / (len(X) - 1), axis1=1, axis2=2)
-        res.variance_stiffness[s] = _spearman(demo_var, np.trace(fitted["K_P"], axis1=1,
-                                                                 axis2=2))
-        runs: dict[str, dict[Any, np.ndarray]] = {}
-        t_run = fitted["t_run"]
+        demo_var = _demo_variance(X)
+        rho[s] = _spearman(demo_var, np.trace(fitted.K_P, axis1=1, axis2=2))
+        free, pushed, m = _point_mass_set(t, X, fitted, times)
         for c in CONTROLLERS:
-            free = _run(c, fitted, dt, None)
-            err = free[:t.size] - demo_mean
-            res.nominal_rmse[c][s] = float(np.sqrt(np.mean(np.sum(err ** 2, -1))))
-            runs[c] = {None: free}
-            for j, tp in enumerate(times):
-                f = push_force(free, t_run, tp)
-                pushed = _run(c, fitted, dt, f)
-                dev = np.linalg.norm(pushed - free, axis=1)
-                res.peak[c][s, j] = dev.max()
-                res.final[c][s, j] = dev[t.size - 1]
-                res.returns[c][s, j] = return_time(dev, t_run, tp + PUSH_DURATION)
-                if tp in (EARLY, LATE):
-                    runs[c][tp] = pushed
+            measures[c][:, s] = m[c]
         if s == 0:
-            res.example = dict(t=t, X=X, fitted=fitted, runs=runs, demo_var=demo_var)
+            example = PushExample(t=t, X=X, fitted=fitted, free=free, pushed=pushed,
+                                  demo_var=demo_var)
         if s < n_robot:
-            out = robot_push_test(robot, t, X, fitted, r_times,
-                                  {c: runs[c][None] for c in ROBOT_CONTROLLERS})
-            for c in ROBOT_CONTROLLERS:
-                res.robot.point_mass_rmse[c][s] = out["point_mass_rmse"][c]
-                res.robot.peak[c][s] = out["peak"][c]
-                res.robot.returns[c][s] = out["returns"][c]
-                res.robot.nominal_rmse[c][s] = out["nominal_rmse"][c]
-            res.robot.orientation_error[s] = out["orientation_error"]
-            if s == 0:
-                res.robot.example = out
-    return res
+            robot_sets.append((t, X, fitted, free))
+    assert example is not None
+    r_times = np.array(sorted(set(cfg["robot_push_times"]) | {EARLY, LATE}), dtype=float)
+    robot = _robot_data(RobotSetup() if n_robot else None, robot_sets, r_times)
+    return PushData(scale=scale, push_times=times,
+                    nominal_rmse={c: m[0, :, 0].copy() for c, m in measures.items()},
+                    peak={c: m[1] for c, m in measures.items()},
+                    final={c: m[2] for c, m in measures.items()},
+                    returns={c: m[3] for c, m in measures.items()},
+                    variance_stiffness=rho, example=example, robot=robot)
 
 
-def _at(data: PushData, tp: float) -> int:
-    return int(np.flatnonzero(np.isclose(data.push_times, tp))[0])
+def _at(push_times: np.ndarray, tp: float) -> int:
+    return int(np.flatnonzero(np.isclose(push_times, tp))[0])
+
+
+def _push_columns(unit: str) -> tuple[list[str], dict[str, str]]:
+    columns = ["controller", "rmse", "peak_early", "return_early", "peak_late", "return_late"]
+    labels = {"rmse": f"undisturbed RMSE{unit}",
+              "peak_early": f"peak, push at {EARLY:g} s{unit}",
+              "return_early": f"return, push at {EARLY:g} s [s]",
+              "peak_late": f"peak, push at {LATE:g} s{unit}",
+              "return_late": f"return, push at {LATE:g} s [s]"}
+    return columns, labels
+
+
+def _sets(n: int) -> str:
+    return "one data set" if n == 1 else f"{n} data sets"
 
 
 def tables(data: PushData) -> dict[str, Table]:
     """Push early and late per controller; undisturbed tracking error."""
-    e, l = _at(data, EARLY), _at(data, LATE)
-    rows = []
-    for c in CONTROLLERS:
-        rows.append([c, float(data.nominal_rmse[c].mean()),
-                     float(data.peak[c][:, e].mean()), float(np.median(data.returns[c][:, e])),
-                     float(data.peak[c][:, l].mean()), float(np.median(data.returns[c][:, l]))])
-    main = Table(["controller", "undisturbed RMSE to the demos' mean",
-                  f"push at {EARLY} s: peak deviation", f"push at {EARLY} s: return time [s]",
-                  f"push at {LATE} s: peak deviation", f"push at {LATE} s: return time [s]"],
-                 rows, caption=f"Push test ({PUSH_FORCE:g} N for {PUSH_DURATION:g} s on a unit "
-                               f"mass, normal to the path; mean peak, median return time to "
-                               f"{RETURN_FRACTION:.0%} of the peak over the data sets)")
+    e, l = _at(data.push_times, EARLY), _at(data.push_times, LATE)
+    rows: list[Sequence[Any]] = [
+        [c, float(data.nominal_rmse[c].mean()),
+         float(data.peak[c][:, e].mean()), float(data.returns[c][:, e].mean()),
+         float(data.peak[c][:, l].mean()), float(data.returns[c][:, l].mean())]
+        for c in CONTROLLERS]
+    columns, labels = _push_columns("")
+    main = Table(columns, rows, labels=labels, name="tbl-dsgmr-push",
+                 caption=f"Push test on the point mass ({PUSH_FORCE:g} N for "
+                         f"{PUSH_DURATION:g} s on a unit mass, normal to the path): means "
+                         f"over {_sets(data.n_sets)} of the undisturbed RMSE to the "
+                         f"demonstrations' mean, the peak deviation and the time to return "
+                         f"within {RETURN_FRACTION:.0%} of the peak.")
     out = {"push": main}
     rb = data.robot
-    if rb is not None and rb.orientation_error.size:
-        e, l = (int(np.flatnonzero(np.isclose(rb.push_times, tp))[0]) for tp in (EARLY, LATE))
+    if rb.n_sets:
+        e, l = _at(rb.push_times, EARLY), _at(rb.push_times, LATE)
         rows = [[c, 1e3 * float(rb.nominal_rmse[c].mean()),
-                 1e3 * float(rb.peak[c][:, e].mean()), float(np.median(rb.returns[c][:, e])),
-                 1e3 * float(rb.peak[c][:, l].mean()), float(np.median(rb.returns[c][:, l]))]
+                 1e3 * float(rb.peak[c][:, e].mean()), float(rb.returns[c][:, e].mean()),
+                 1e3 * float(rb.peak[c][:, l].mean()), float(rb.returns[c][:, l].mean())]
                 for c in ROBOT_CONTROLLERS]
+        columns, labels = _push_columns(" [mm]")
+        labels["controller"] = "spring"
         out["robot_push"] = Table(
-            ["spring", "undisturbed RMSE to the demos' mean [mm]",
-             f"push at {EARLY} s: peak deviation [mm]", f"push at {EARLY} s: return time [s]",
-             f"push at {LATE} s: peak deviation [mm]", f"push at {LATE} s: return time [s]"],
-            rows, caption=f"Push test on the iiwa ({ROBOT_PUSH_FORCE:g} N for "
-                          f"{PUSH_DURATION:g} s at the pen tip, in the pad plane, normal to the "
-                          f"path; mean peak, median return time to {RETURN_FRACTION:.0%} of the "
-                          f"peak over {rb.orientation_error.size} data set(s))")
+            columns, rows, labels=labels, name="tbl-dsgmr-robot-push",
+            caption=f"Push test on the iiwa ({ROBOT_PUSH_FORCE:g} N for {PUSH_DURATION:g} s "
+                    f"at the pen tip, in the pad plane, normal to the path): "
+                    f"{'values of' if rb.n_sets == 1 else 'means over'} "
+                    f"{_sets(rb.n_sets)}, measured as on the point mass.")
     return out
 
 
+#: Short names of the controllers in the figures.
+SHORT = {CONTROLLERS[0]: "variable stiffness", CONTROLLERS[1]: "fixed stiffness",
+         CONTROLLERS[2]: "LQR"}
+_PUSH_COLOURS = ((EARLY, "tab:red"), (LATE, "tab:green"))
+_LEGEND = 9                                 # pt: the smallest text of the book's figures
+
+
 def figures(data: PushData) -> dict[str, Any]:
-    """Stiffness against the demonstrations' variance, and the pushes (point mass and robot)."""
-    figs = {"stiffness": plot_stiffness(data), "push": plot_push(data),
+    """The figures of the chapter, each at most three panels wide (7.5 in)."""
+    figs = {"paths": plot_paths(data), "stiffness": plot_stiffness(data),
+            "push_paths": plot_push_paths(data), "push_deviation": plot_push_deviation(data),
             "return_times": plot_return_times(data)}
-    if data.robot is not None and data.robot.example:
-        figs["robot"] = plot_robot(data)
+    if data.robot.example is not None:
+        figs["robot_path"] = plot_robot_path(data.robot.example)
+        figs["robot_push"] = plot_robot_push(data.robot.example, data.example.t)
     return figs
 
 
-def plot_robot(data: PushData):
-    """The push test on the iiwa: the pen tip on the pad, its deviation, and the stiffness."""
-    plt = pyplot()
+def _on_pad(x: np.ndarray) -> np.ndarray:
+    """World points (..., 3) on the book's pad as pad coordinates (..., 2) in mm."""
+    return 1e3 * default_pad().to_pad(x.reshape(-1, 3))[0].reshape(*x.shape[:-1], 2)
 
-    ex = data.robot.example
-    pad = default_pad()
-    fig = plt.figure(figsize=(12, 7.5))
-    grid = fig.add_gridspec(2, 2, height_ratios=(1, 1.6))
-    axes = [fig.add_subplot(grid[0, :]), fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])]
-    to_uv = lambda x: 1e3 * pad.to_pad(x.reshape(-1, 3))[0].reshape(*x.shape[:-1], 2)
-    ax = axes[0]
-    for x in to_uv(ex["X"]):
+
+def plot_robot_path(ex: RobotRuns) -> Any:
+    """The variable spring's pen tip on the pad, undisturbed and pushed."""
+    fig, ax = pyplot().subplots(figsize=(7.5, 2.9))
+    for x in _on_pad(ex.X):
         ax.plot(x[:, 0], x[:, 1], color="0.8", lw=0.8)
     var = ROBOT_CONTROLLERS[0]
-    runs = ex["runs"][var]
-    ax.plot(*to_uv(runs[None].x).T, "k", lw=1.2, label="pen tip, undisturbed")
-    for tp, col in ((EARLY, "tab:red"), (LATE, "tab:green")):
-        ax.plot(*to_uv(runs[tp].x).T, color=col, lw=1, label=f"pushed at {tp} s")
-    ax.set(xlabel="u on the pad [mm]", ylabel="v on the pad [mm]", aspect="equal",
-           title="variable stiffness on the pad")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax = axes[1]
-    t = ex["t"]
+    ax.plot(*_on_pad(ex.free[var].x).T, "k", lw=1.2, label="undisturbed")
+    for tp, col in _PUSH_COLOURS:
+        ax.plot(*_on_pad(ex.pushed[var][tp].x).T, color=col, lw=1, label=f"pushed at {tp} s")
+    ax.set(xlabel="u on the pad [mm]", ylabel="v on the pad [mm]", aspect="equal")
+    ax.legend(fontsize=_LEGEND, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    return fig
+
+
+def plot_robot_push(ex: RobotRuns, t: np.ndarray) -> Any:
+    """Deviation of the pen tip after each push; stiffness and spread on the pad."""
+    fig, axes = pyplot().subplots(1, 2, figsize=(7.5, 3.3))
+    ax = axes[0]
     for c, ls in zip(ROBOT_CONTROLLERS, ("-", "--")):
-        free = ex["runs"][c][None].x
-        for tp, col in ((EARLY, "tab:red"), (LATE, "tab:green")):
-            dev = 1e3 * np.linalg.norm(ex["runs"][c][tp].x - free, axis=1)
-            ax.plot(t, dev, color=col, ls=ls, lw=1,
-                    label=f"{c.split('(')[1][:-1]}, push at {tp} s")
-    for tp, col in ((EARLY, "tab:red"), (LATE, "tab:green")):
-        ax.axvspan(tp, tp + PUSH_DURATION, color=col, alpha=0.2)
-    ax.set(xlabel="t [s]", ylabel="deviation of the pen tip [mm]",
-           title="deviation from the undisturbed run")
-    ax.legend(fontsize=7)
-    ax = axes[2]
-    ts = data.example["t"]
-    R = pad.rotation[:, :2]
-    k = np.linalg.eigvalsh(np.einsum("ia,tij,jb->tab", R, ex["K_P"], R))
-    ax.semilogy(ts, k[:, 0], color="tab:blue", label="K_P in the pad plane, soft")
-    ax.semilogy(ts, k[:, 1], color="tab:blue", ls=":", label="K_P in the pad plane, stiff")
-    ax.set(xlabel="t [s]", ylabel="stiffness [N/m]", title="stiffness and spread on the pad")
+        for tp, col in _PUSH_COLOURS:
+            dev = 1e3 * np.linalg.norm(ex.pushed[c][tp].x - ex.free[c].x, axis=1)
+            ax.plot(ex.t, dev, color=col, ls=ls, lw=1, label=f"{c.split('(')[1].split()[0]}, {tp} s")
+    ax.set(xlabel="t [s]", ylabel="deviation [mm]")
+    ax.legend(fontsize=_LEGEND)
+    ax = axes[1]
+    R = default_pad().rotation[:, :2]
+    k = np.linalg.eigvalsh(np.einsum("ia,tij,jb->tab", R, ex.K_P, R))
+    ax.semilogy(t, k[:, 0], color="tab:blue", label="$K_P$, soft axis")
+    ax.semilogy(t, k[:, 1], color="tab:blue", ls=":", label="$K_P$, stiff axis")
+    ax.set_xlabel("t [s]")
     ax.set_ylabel("stiffness [N/m]", color="tab:blue")
     ax2 = ax.twinx()
-    Xw = ex["X"]
-    sd = np.sqrt(np.sum(np.var(Xw, axis=0, ddof=1), axis=-1))
-    ax2.semilogy(ts, 1e3 * sd, color="0.4", ls="--", label="demos: √(total variance)")
-    ax2.set_ylabel("spread of the demonstrations [mm]")
-    for tp, col in ((EARLY, "tab:red"), (LATE, "tab:green")):
+    sd = np.sqrt(np.sum(np.var(ex.X, axis=0, ddof=1), axis=-1))
+    ax2.semilogy(t, 1e3 * sd, color="0.4", ls="--", label="spread")
+    ax2.set_ylabel("spread of the demos [mm]")
+    for tp, col in _PUSH_COLOURS:
         ax.axvline(tp, color=col, lw=0.8)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="center left")
+    ax.legend(h1 + h2, l1 + l2, fontsize=_LEGEND, loc="center left")
     fig.tight_layout()
     return fig
 
 
-def plot_stiffness(data: PushData):
-    """Demonstrations and attractor path; variance and stiffness along the movement."""
-    plt = pyplot()
-
+def plot_paths(data: PushData) -> Any:
+    """Demonstrations, their GMR mean and the variable spring's attractor path."""
     ex = data.example
-    t, X, fitted = ex["t"], ex["X"], ex["fitted"]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
-    for x in X:
-        axes[0].plot(x[:, 0], x[:, 1], color="0.6", lw=0.8)
-    axes[0].plot(fitted["mean"][:, 0], fitted["mean"][:, 1], "k", lw=1.5, label="GMR mean")
-    axes[0].plot(*fitted["target"][CONTROLLERS[0]].T, color="tab:purple", lw=1.2,
-                 label="attractor path (variable stiffness)")
-    axes[0].set(xlabel="x", ylabel="y", title="demonstrations, mean and attractor path")
-    axes[0].legend(fontsize=8, loc="lower right")
-    ax = axes[1]
-    kp = np.linalg.eigvalsh(fitted["K_P"])
-    sd = np.sqrt(np.linalg.eigvalsh(fitted["cov"]))
-    ax.semilogy(t, sd[:, 1], color="tab:orange", label="GMR σ, wide direction")
-    ax.semilogy(t, sd[:, 0], color="tab:orange", ls=":", label="GMR σ, narrow direction")
-    ax.semilogy(t, np.sqrt(ex["demo_var"]), color="0.4", ls="--", label="demos: √(total variance)")
+    fig, ax = pyplot().subplots(figsize=(7.5, 3.0))
+    for x in ex.X:
+        ax.plot(x[:, 0], x[:, 1], color="0.6", lw=0.8)
+    ax.plot(ex.fitted.mean[:, 0], ex.fitted.mean[:, 1], "k", lw=1.5, label="GMR mean")
+    ax.plot(*ex.fitted.target[CONTROLLERS[0]].T, color="tab:purple", lw=1.0,
+            label="attractor path\n(variable stiffness)")
+    ax.set(xlabel="x", ylabel="y", aspect="equal")
+    ax.legend(fontsize=_LEGEND, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    return fig
+
+
+def plot_stiffness(data: PushData) -> Any:
+    """Spread of the demonstrations and stiffness along the movement."""
+    ex = data.example
+    fig, axes = pyplot().subplots(1, 2, figsize=(7.5, 3.0), sharex=True)
+    sd = np.sqrt(np.linalg.eigvalsh(ex.fitted.cov))
+    ax = axes[0]
+    ax.semilogy(ex.t, sd[:, 1], color="tab:orange", label="GMR σ, wide axis")
+    ax.semilogy(ex.t, sd[:, 0], color="tab:orange", ls=":", label="GMR σ, narrow axis")
+    ax.semilogy(ex.t, np.sqrt(ex.demo_var), color="0.4", ls="--", label="demos: √total var.")
     ax.set(xlabel="t [s]", ylabel="spread")
-    ax2 = ax.twinx()
-    ax2.semilogy(t, kp[:, 0], color="tab:blue", label="K_P, soft direction")
-    ax2.semilogy(t, kp[:, 1], color="tab:blue", ls=":", label="K_P, stiff direction")
-    ax2.set_ylabel("stiffness", color="tab:blue")
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="center left")
-    ax.set_title("spread of the demonstrations and stiffness")
+    ax.legend(fontsize=_LEGEND)
+    kp = np.linalg.eigvalsh(ex.fitted.K_P)
+    ax = axes[1]
+    ax.semilogy(ex.t, kp[:, 0], color="tab:blue", label="soft axis")
+    ax.semilogy(ex.t, kp[:, 1], color="tab:blue", ls=":", label="stiff axis")
+    ax.set(xlabel="t [s]", ylabel="stiffness $k_i$")
+    ax.legend(fontsize=_LEGEND)
     fig.tight_layout()
     return fig
 
 
-def plot_push(data: PushData):
-    """Pushed and undisturbed runs, and the deviation over time, per controller."""
-    plt = pyplot()
-
+def plot_push_paths(data: PushData) -> Any:
+    """Pushed and undisturbed runs of each controller in the plane."""
     ex = data.example
-    t = ex["fitted"]["t_run"]
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6))
-    for j, c in enumerate(CONTROLLERS):
-        ax, axd = axes[0, j], axes[1, j]
-        for x in ex["X"]:
+    fig, axes = pyplot().subplots(1, 3, figsize=(7.5, 2.9), sharex=True, sharey=True)
+    for ax, c in zip(axes, CONTROLLERS):
+        for x in ex.X:
             ax.plot(x[:, 0], x[:, 1], color="0.85", lw=0.8)
-        free = ex["runs"][c][None]
-        ax.plot(free[:, 0], free[:, 1], "k", lw=1.2, label="undisturbed")
-        for tp, col in ((EARLY, "tab:red"), (LATE, "tab:green")):
-            x = ex["runs"][c][tp]
-            ax.plot(x[:, 0], x[:, 1], color=col, lw=1, label=f"push at {tp} s")
-            axd.plot(t, np.linalg.norm(x - free, axis=1), color=col)
-            axd.axvspan(tp, tp + PUSH_DURATION, color=col, alpha=0.2)
-        ax.set(title=c, xlabel="x", ylabel="y" if j == 0 else None)
-        axd.set(xlabel="t [s]", ylabel="deviation" if j == 0 else None)
-    axes[0, 0].legend(fontsize=8, loc="lower right")
+        ax.plot(*ex.free[c].T, "k", lw=1.2, label="undisturbed")
+        for tp, col in _PUSH_COLOURS:
+            ax.plot(*ex.pushed[c][tp].T, color=col, lw=1, label=f"push at {tp} s")
+        ax.set(title=SHORT[c], xlabel="x")
+    axes[0].set_ylabel("y")
+    axes[0].legend(fontsize=_LEGEND, loc="lower right")
     fig.tight_layout()
     return fig
 
 
-def plot_return_times(data: PushData):
-    """Median return time against the time of the push, per controller."""
-    plt = pyplot()
+def plot_push_deviation(data: PushData) -> Any:
+    """Deviation from the undisturbed run over time, per controller."""
+    ex = data.example
+    t = ex.fitted.t_run
+    fig, axes = pyplot().subplots(1, 3, figsize=(7.5, 2.6), sharex=True, sharey=True)
+    for ax, c in zip(axes, CONTROLLERS):
+        for tp, col in _PUSH_COLOURS:
+            ax.plot(t, np.linalg.norm(ex.pushed[c][tp] - ex.free[c], axis=1), color=col,
+                    label=f"push at {tp} s")
+            ax.axvspan(tp, tp + PUSH_DURATION, color=col, alpha=0.2)
+        ax.set(title=SHORT[c], xlabel="t [s]")
+    axes[0].set_ylabel("deviation")
+    axes[0].legend(fontsize=_LEGEND)
+    fig.tight_layout()
+    return fig
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))
+
+def plot_return_times(data: PushData) -> Any:
+    """Mean return time and peak deviation against the time of the push, per controller."""
+    fig, axes = pyplot().subplots(1, 2, figsize=(7.5, 3.0), sharex=True)
     for c in CONTROLLERS:
-        r = np.median(data.returns[c], axis=0)
-        axes[0].plot(data.push_times, np.where(np.isfinite(r), r, np.nan), "o-", ms=3, label=c)
-        axes[1].plot(data.push_times, data.peak[c].mean(axis=0), "o-", ms=3, label=c)
-    axes[0].set(xlabel="time of the push [s]", ylabel="return time [s]",
-                title=f"back within {RETURN_FRACTION:.0%} of the peak deviation")
-    axes[1].set(xlabel="time of the push [s]", ylabel="peak deviation", yscale="log",
-                title="peak deviation")
-    axes[0].legend(fontsize=8)
+        r = data.returns[c].mean(axis=0)
+        axes[0].plot(data.push_times, np.where(np.isfinite(r), r, np.nan), "o-", ms=3,
+                     label=SHORT[c])
+        axes[1].plot(data.push_times, data.peak[c].mean(axis=0), "o-", ms=3, label=SHORT[c])
+    axes[0].set(xlabel="time of the push [s]", ylabel="return time [s]")
+    axes[1].set(xlabel="time of the push [s]", ylabel="peak deviation", yscale="log")
+    axes[0].legend(fontsize=_LEGEND)
     fig.tight_layout()
     return fig
 

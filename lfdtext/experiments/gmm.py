@@ -17,7 +17,7 @@ the chapter's figures from a :class:`~lfdtext.experiments.Result`.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -35,11 +35,11 @@ __all__ = [
     "letter_points",
     "em_trace",
     "bic_elbow",
-    "plot_gaussian_ellipses",
     "plot_em_curves",
     "plot_init_comparison",
     "plot_model_selection",
     "plot_letter_models",
+    "SamplingRow",
     "GMMData",
     "grid",
     "session",
@@ -99,6 +99,8 @@ def letter_points(letter: str, stride: int = 1) -> tuple[np.ndarray, np.ndarray]
     """
     stride = check_int(stride, "stride", minimum=1, maximum=200)
     demos = load_letters2d(letter)
+    if not isinstance(demos, np.ndarray):
+        raise ValueError(f"letter must name one letter, got {letter!r}")
     sub = demos[:, ::stride]
     n_demos, n_steps, _ = sub.shape
     t = np.arange(0, demos.shape[1], stride) * LETTERS2D_DT
@@ -132,7 +134,8 @@ def em_trace(X: np.ndarray, n_components: int, n_iter: int, *,
     return out
 
 
-def bic_elbow(bic: np.ndarray, k_range: Sequence[int], fraction: float = 0.05) -> int:
+def bic_elbow(bic: np.ndarray, k_range: Sequence[int] | np.ndarray,
+              fraction: float = 0.05) -> int:
     """Smallest K whose BIC is within ``fraction`` of the total drop from the first K.
 
     With trajectory data the BIC curve is often nearly flat beyond its elbow, so
@@ -141,11 +144,11 @@ def bic_elbow(bic: np.ndarray, k_range: Sequence[int], fraction: float = 0.05) -
     total improvement ``BIC(K_first) - min BIC``.
     """
     bic = check_array(bic, "bic", ndim=1)
-    k_range = np.asarray(k_range)
-    if k_range.shape != bic.shape:
-        raise ValueError(f"k_range must have the shape of bic {bic.shape}, got {k_range.shape}")
+    ks = np.asarray(k_range)
+    if ks.shape != bic.shape:
+        raise ValueError(f"k_range must have the shape of bic {bic.shape}, got {ks.shape}")
     drop = bic[0] - bic.min()
-    return int(k_range[np.argmax(bic - bic.min() <= fraction * drop)])
+    return int(ks[np.argmax(bic - bic.min() <= fraction * drop)])
 
 
 def _fit(X: np.ndarray, k: int, **kw: Any) -> GMM:
@@ -154,14 +157,34 @@ def _fit(X: np.ndarray, k: int, **kw: Any) -> GMM:
         return GMM(k, **kw).fit(X)
 
 
-@dataclass
+@dataclass(frozen=True)
+class SamplingRow:
+    """BIC's choice for one sampling stride of the same demonstrations."""
+
+    letter: str
+    stride: int
+    n_points: int
+    k_bic: int
+    k_elbow: int
+
+
+@dataclass(frozen=True)
 class GMMData:
     """What :func:`compute` returns; the per-letter fields are dicts keyed by letter.
 
     Attributes
     ----------
-    settings : dict
-        ``SETTINGS[scale]``.
+    scale : str
+    stride : int
+        Every ``stride``-th time step is fitted.
+    k_em : int
+        K of the EM curve and of the initialisation study.
+    inits : tuple of str
+        The initialisations compared.
+    n_seeds : int
+        Seeds per initialisation.
+    init_max_iter : int
+        EM iteration cap in the initialisation study.
     k_range : ndarray of int
         The numbers of components of the BIC/AIC sweep.
     points, demos : dict of str to ndarray
@@ -177,26 +200,31 @@ class GMMData:
         K at the BIC and AIC minima, and where 95 % of BIC's gain is reached.
     models : dict of str to dict of int to GMM
         The fitted model per letter and K.
-    sampling : list of (letter, stride, N, K (BIC), K (95 % of BIC gain))
+    sampling : tuple of SamplingRow
         BIC's choice against the sampling density.
     """
 
-    settings: dict
+    scale: str
+    stride: int
+    k_em: int
+    inits: tuple[str, ...]
+    n_seeds: int
+    init_max_iter: int
     k_range: np.ndarray
-    points: dict = field(default_factory=dict)
-    demos: dict = field(default_factory=dict)
-    em_curves: dict = field(default_factory=dict)
-    init_loglik: dict = field(default_factory=dict)
-    init_iters: dict = field(default_factory=dict)
-    init_converged: dict = field(default_factory=dict)
-    bic: dict = field(default_factory=dict)
-    aic: dict = field(default_factory=dict)
-    loglik: dict = field(default_factory=dict)
-    k_bic: dict = field(default_factory=dict)
-    k_aic: dict = field(default_factory=dict)
-    k_elbow: dict = field(default_factory=dict)
-    models: dict = field(default_factory=dict)
-    sampling: list = field(default_factory=list)
+    points: dict[str, np.ndarray]
+    demos: dict[str, np.ndarray]
+    em_curves: dict[str, np.ndarray]
+    init_loglik: dict[str, np.ndarray]
+    init_iters: dict[str, np.ndarray]
+    init_converged: dict[str, np.ndarray]
+    bic: dict[str, np.ndarray]
+    aic: dict[str, np.ndarray]
+    loglik: dict[str, np.ndarray]
+    k_bic: dict[str, int]
+    k_aic: dict[str, int]
+    k_elbow: dict[str, int]
+    models: dict[str, dict[int, GMM]]
+    sampling: tuple[SamplingRow, ...]
 
 
 @register("gmm", "GMMs of handwritten letters as (t, x, y): EM, initialisation, BIC/AIC")
@@ -282,6 +310,20 @@ def session(params: dict[str, Any], seed: int) -> dict[str, Any]:
     raise ValueError(f"params['part'] must be one of 'em', 'init', 'k', 'sampling', got {part!r}")
 
 
+def _init_study(cfg: dict[str, Any], letter: str, part: dict[tuple[Any, ...], dict[str, Any]]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Final log-likelihood, iterations and convergence per initialisation and seed."""
+    stride, k_em = cfg["stride"], cfg["k_em"]
+    ll = np.empty((len(cfg["inits"]), cfg["n_seeds"]))
+    its = np.empty_like(ll)
+    conv = np.zeros(ll.shape, dtype=bool)
+    for i, init in enumerate(cfg["inits"]):
+        for s in range(cfg["n_seeds"]):
+            r = part[("init", letter, stride, k_em, init, s)]
+            ll[i, s], its[i, s], conv[i, s] = r["loglik"], r["n_iter"], r["converged"]
+    return ll, its, conv
+
+
 def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
             dask_address: str | None = None, cache_dir: Any = None) -> GMMData:
     """The fits behind the chapter's tables and figures (see :class:`GMMData`).
@@ -291,91 +333,90 @@ def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
     arguments. The results are the same for any number of workers.
     """
     cfg = SETTINGS[check_scale(scale)]
-    letters: Sequence[str] = cfg["letters"]
     k_range = np.asarray(cfg["k_range"])
-    data = GMMData(settings=dict(cfg), k_range=k_range)
     rows = run_grid(session, grid(scale), n_jobs=n_jobs, dask_address=dask_address,
                     cache_dir=cache_dir, progress=progress, desc="gmm")
-    part: dict[tuple, dict[str, Any]] = {}
+    part: dict[tuple[Any, ...], dict[str, Any]] = {}
     for r in rows:
         key = (r["part"], r["letter"], r["stride"], r["k"], r.get("init"), r.get("random_state"))
         part[key] = r
     stride, k_em = cfg["stride"], cfg["k_em"]
-    for letter in letters:
-        X, demos = letter_points(letter, stride)
-        data.points[letter], data.demos[letter] = X, demos
-
+    out: dict[str, dict[str, Any]] = {name: {} for name in (
+        "points", "demos", "em_curves", "init_loglik", "init_iters", "init_converged", "bic",
+        "aic", "loglik", "k_bic", "k_aic", "k_elbow", "models")}
+    for letter in cfg["letters"]:
+        out["points"][letter], out["demos"][letter] = letter_points(letter, stride)
         # 1. the EM curve from k-means++ seeding
-        data.em_curves[letter] = np.asarray(part[("em", letter, stride, k_em, None, None)]["curve"])
-
+        out["em_curves"][letter] = np.asarray(
+            part[("em", letter, stride, k_em, None, None)]["curve"])
         # 2. initialisations over seeds
-        ll = np.empty((len(cfg["inits"]), cfg["n_seeds"]))
-        its = np.empty_like(ll)
-        conv = np.zeros(ll.shape, dtype=bool)
-        for i, init in enumerate(cfg["inits"]):
-            for s in range(cfg["n_seeds"]):
-                r = part[("init", letter, stride, k_em, init, s)]
-                ll[i, s], its[i, s], conv[i, s] = r["loglik"], r["n_iter"], r["converged"]
-        data.init_loglik[letter], data.init_iters[letter] = ll, its
-        data.init_converged[letter] = conv
-
+        (out["init_loglik"][letter], out["init_iters"][letter],
+         out["init_converged"][letter]) = _init_study(cfg, letter, part)
         # 3. BIC / AIC against K
         fits = [part[("k", letter, stride, int(k), None, None)] for k in k_range]
         bic = np.array([f["bic"] for f in fits])
         aic = np.array([f["aic"] for f in fits])
-        data.bic[letter], data.aic[letter] = bic, aic
-        data.loglik[letter] = np.array([f["loglik"] for f in fits])
-        data.k_bic[letter] = int(k_range[np.argmin(bic)])
-        data.k_aic[letter] = int(k_range[np.argmin(aic)])
-        data.k_elbow[letter] = bic_elbow(bic, k_range)
-        data.models[letter] = {int(k): model_from_bytes(GMM, f["model"])
-                               for k, f in zip(k_range, fits)}
-
+        out["bic"][letter], out["aic"][letter] = bic, aic
+        out["loglik"][letter] = np.array([f["loglik"] for f in fits])
+        out["k_bic"][letter] = int(k_range[np.argmin(bic)])
+        out["k_aic"][letter] = int(k_range[np.argmin(aic)])
+        out["k_elbow"][letter] = bic_elbow(bic, k_range)
+        out["models"][letter] = {int(k): model_from_bytes(GMM, f["model"])
+                                 for k, f in zip(k_range, fits)}
     # 4. how the sampling density moves BIC's choice (the points are not independent)
     letter = cfg["stride_letter"]
+    sampling = []
     for st in cfg["strides"]:
         fits = [part[("sampling", letter, st, int(k), None, None)] for k in k_range]
         bic = np.array([f["bic"] for f in fits])
-        data.sampling.append((letter, st, int(fits[0]["n_points"]),
-                              int(k_range[np.argmin(bic)]), bic_elbow(bic, k_range)))
-    return data
+        sampling.append(SamplingRow(letter, int(st), int(fits[0]["n_points"]),
+                                    int(k_range[np.argmin(bic)]), bic_elbow(bic, k_range)))
+    return GMMData(scale=scale, stride=int(stride), k_em=int(k_em), inits=tuple(cfg["inits"]),
+                   n_seeds=int(cfg["n_seeds"]), init_max_iter=int(cfg["init_max_iter"]),
+                   k_range=k_range, sampling=tuple(sampling), **out)
 
 
 def tables(data: GMMData) -> dict[str, Table]:
     """Tables ``selection``, ``init`` and ``sampling``."""
-    cfg, k_range = data.settings, data.k_range
-    sel_rows = [[letter, data.demos[letter].shape[0], data.points[letter].shape[0],
-                 data.k_bic[letter], data.k_elbow[letter], data.k_aic[letter]]
-                for letter in data.points]
-    init_rows = []
+    k_range = data.k_range
+    sel_rows: list[Sequence[Any]] = [
+        [letter, data.demos[letter].shape[0], data.points[letter].shape[0],
+         data.k_bic[letter], data.k_elbow[letter], data.k_aic[letter]]
+        for letter in data.points]
+    init_rows: list[Sequence[Any]] = []
     for letter, ll in data.init_loglik.items():
         its, conv = data.init_iters[letter], data.init_converged[letter]
-        for i, init in enumerate(cfg["inits"]):
-            init_rows.append([letter, init, cfg["k_em"], float(ll[i].mean()), float(ll[i].std()),
-                              float(ll[i].min()), float(ll[i].max()), float(its[i].mean()),
+        for i, init in enumerate(data.inits):
+            init_rows.append([letter, init, float(ll[i].mean()), float(ll[i].std()),
+                              float(ll[i].max()), float(its[i].mean()),
                               float(conv[i].mean())])
     return {
         "selection": Table(
             ["letter", "demos", "points N", "K (BIC)", "K (95% of BIC gain)", "K (AIC)"],
-            sel_rows,
+            sel_rows, name="tbl-gmm-selection",
+            labels={"K (95% of BIC gain)": "K (95 % of BIC gain)"},
             caption=f"Number of components chosen by BIC and AIC over K = "
-                    f"{k_range[0]}..{k_range[-1]} (every {cfg['stride']}th time step)"),
+                    f"{k_range[0]}..{k_range[-1]} (every {data.stride}th time step)."),
         "init": Table(
-            ["letter", "init", "K", "mean loglik", "std", "worst", "best", "mean iterations",
+            ["letter", "init", "mean loglik", "std", "best", "mean iterations",
              "share converged"],
-            init_rows,
-            caption=f"Final mean log-likelihood per point over {cfg['n_seeds']} seeds, "
-                    f"per initialisation (EM stops when the mean log-likelihood changes by "
-                    f"less than 1e-6, or after {cfg['init_max_iter']} iterations)"),
+            init_rows, name="tbl-gmm-init",
+            caption=f"Final mean log-likelihood per point over {data.n_seeds} seeds, per "
+                    f"initialisation, K = {data.k_em} (EM stops when the mean "
+                    f"log-likelihood changes by less than $10^{{-6}}$, or after "
+                    f"{data.init_max_iter} iterations)."),
         "sampling": Table(
             ["letter", "stride", "points N", "K (BIC)", "K (95% of BIC gain)"],
-            [list(r) for r in data.sampling],
-            caption="BIC's choice against the sampling density of the same demonstrations"),
+            [[r.letter, r.stride, r.n_points, r.k_bic, r.k_elbow] for r in data.sampling],
+            name="tbl-gmm-sampling", labels={"K (95% of BIC gain)": "K (95 % of BIC gain)"},
+            caption="BIC's choice against the sampling density of the same demonstrations "
+                    "(one EM seed per K)."),
     }
 
 
 def figures(data: GMMData) -> dict[str, Any]:
-    """Figures ``em``, ``init``, ``selection`` and ``models`` (closed: kept for saving, not shown)."""
+    """Figures ``em``, ``init``, ``selection`` and ``models`` (closed: kept for saving, not
+    shown), each at most three panels wide (7.5 in)."""
     figs = {
         "em": plot_em_curves(data),
         "init": plot_init_comparison(data),
@@ -386,79 +427,75 @@ def figures(data: GMMData) -> dict[str, Any]:
 
 
 # --- plotting ----------------------------------------------------------------
+_LEGEND = 9                                 # pt: the smallest text of the book's figures
+_SHORT = {"kmeans++": "k-means++", "kmeans": "k-means", "random": "random"}
 
-def plot_em_curves(data: GMMData):
+
+def plot_em_curves(data: GMMData) -> Any:
     """EM mean log-likelihood per iteration, one line per letter."""
     plt = _plt()
-    d = data
-    fig, ax = plt.subplots(figsize=(6, 3.5), constrained_layout=True)
-    for letter, curve in d.em_curves.items():
+    fig, ax = plt.subplots(figsize=(7.5, 3.2), constrained_layout=True)
+    for letter, curve in data.em_curves.items():
         ax.plot(np.arange(1, curve.size + 1), curve, marker="o", ms=3, label=letter)
-    ax.set(xlabel="EM iteration", ylabel="mean log-likelihood per point",
-           title=f"EM from k-means++ seeding, K = {d.settings['k_em']}")
-    ax.legend(title="letter")
+    ax.set(xlabel="EM iteration", ylabel="mean log-likelihood per point")
+    ax.legend(title="letter", fontsize=_LEGEND, title_fontsize=_LEGEND)
     ax.grid(alpha=0.3)
     return fig
 
 
-def plot_init_comparison(data: GMMData):
+def _panels(n: int) -> tuple[Any, Any]:
+    """A row of ``n`` panels (at most three) across the 7.5-in column."""
+    if n > 3:
+        raise ValueError(f"a book figure has at most 3 panels in a row, got {n} letters")
+    return _plt().subplots(1, n, figsize=(7.5, 3.0), constrained_layout=True, squeeze=False)
+
+
+def plot_init_comparison(data: GMMData) -> Any:
     """Final log-likelihood over seeds for each initialisation (strip plot)."""
-    plt = _plt()
-    d = data
-    inits = d.settings["inits"]
-    letters = list(d.init_loglik)
-    fig, axes = plt.subplots(1, len(letters), figsize=(3.2 * len(letters), 3.2),
-                             constrained_layout=True, squeeze=False)
+    letters = list(data.init_loglik)[:3]
+    fig, axes = _panels(len(letters))
     rng = np.random.default_rng(0)
     for ax, letter in zip(axes[0], letters):
-        ll = d.init_loglik[letter]
-        for i, init in enumerate(inits):
+        ll = data.init_loglik[letter]
+        for i in range(len(data.inits)):
             jitter = rng.uniform(-0.12, 0.12, ll.shape[1])
             ax.plot(i + jitter, ll[i], "o", ms=4, alpha=0.7)
             ax.plot([i - 0.25, i + 0.25], [ll[i].mean()] * 2, "k-", lw=2)
-        ax.set_xticks(range(len(inits)), inits)
+        ax.set_xticks(range(len(data.inits)), [_SHORT.get(n, n) for n in data.inits],
+                      rotation=20)
         ax.set_title(f"letter {letter}")
         ax.grid(alpha=0.3, axis="y")
     axes[0, 0].set_ylabel("final mean log-likelihood")
-    fig.suptitle(f"{d.settings['n_seeds']} seeds per initialisation, "
-                 f"K = {d.settings['k_em']} (bar: mean)")
     return fig
 
 
-def plot_model_selection(data: GMMData):
+def plot_model_selection(data: GMMData) -> Any:
     """BIC and AIC against K for each letter, with the minima marked."""
-    plt = _plt()
-    d = data
-    letters = list(d.bic)
-    k = d.k_range
-    fig, axes = plt.subplots(1, len(letters), figsize=(3.4 * len(letters), 3.2),
-                             constrained_layout=True, squeeze=False)
+    letters = list(data.bic)[:3]
+    k = data.k_range
+    fig, axes = _panels(len(letters))
     for ax, letter in zip(axes[0], letters):
-        for name, vals, kbest in (("BIC", d.bic[letter], d.k_bic[letter]),
-                                  ("AIC", d.aic[letter], d.k_aic[letter])):
-            (line,) = ax.plot(k, vals, marker=".", label=f"{name} (min at K={kbest})")
+        for name, vals, kbest in (("BIC", data.bic[letter], data.k_bic[letter]),
+                                  ("AIC", data.aic[letter], data.k_aic[letter])):
+            (line,) = ax.plot(k, vals, marker=".", label=name)
             ax.plot(kbest, vals[list(k).index(kbest)], "o", ms=9, mfc="none",
                     mec=line.get_color(), mew=2)
-        ke = d.k_elbow[letter]
-        ax.axvline(ke, color="0.4", ls=":", lw=1.2, label=f"95% of BIC gain at K={ke}")
+        ax.axvline(data.k_elbow[letter], color="0.4", ls=":", lw=1.2, label="95 % of gain")
         ax.set(xlabel="K", title=f"letter {letter}")
-        ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=_LEGEND)
     axes[0, 0].set_ylabel("criterion (lower is better)")
     return fig
 
 
-def plot_letter_models(data: GMMData, which: str = "bic"):
+def plot_letter_models(data: GMMData, which: str = "bic") -> Any:
     """Each letter's demonstrations with the 2-sigma ellipses of its chosen GMM in (x, y)."""
-    plt = _plt()
-    d = data
-    letters = list(d.models)
-    fig, axes = plt.subplots(1, len(letters), figsize=(3.4 * len(letters), 3.4),
-                             constrained_layout=True, squeeze=False)
+    letters = list(data.models)[:3]
+    fig, axes = _panels(len(letters))
     for ax, letter in zip(axes[0], letters):
-        k = (d.k_bic if which == "bic" else d.k_aic)[letter]
-        g = d.models[letter][k]
-        for demo in d.demos[letter]:
+        k = (data.k_bic if which == "bic" else data.k_aic)[letter]
+        g = data.models[letter][k]
+        for demo in data.demos[letter]:
             ax.plot(demo[:, 0], demo[:, 1], color="0.6", lw=0.7)
         plot_gaussian_ellipses(ax, g.means_[:, 1:], g.covariances_[:, 1:, 1:],
                                color="C0", alpha=0.35)

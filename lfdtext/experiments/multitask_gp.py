@@ -36,6 +36,8 @@ from tqdm import tqdm
 from lfdtext._threads import single_blas_thread
 from lfdtext.datasets import sarcos_split
 from lfdtext.experiments import Result, Table, check_scale, register
+from lfdtext.experiments._stats import (MIN_DRAWS, Interval, PairedDifference,
+                                        mean_interval, paired_difference)
 from lfdtext.experiments._figures import pyplot
 from lfdtext.gp import GPR, MultiTaskGP, nmse
 from lfdtext.robot import excitation_trajectory, iiwa
@@ -44,24 +46,92 @@ from lfdtext.validation import check_float, check_int, check_random_state, check
 
 __all__ = [
     "SETTINGS", "IIWA_SETTINGS", "NOMINAL_MASS_SCALE",
-    "learning_curves", "sarcos_session", "plot_learning_curves", "IIWA_DT", "simulated_torques",
+    "learning_curves", "sarcos_session", "SarcosCurves", "SizeComparison", "size_comparisons", "plot_learning_curves", "IIWA_DT", "simulated_torques",
     "iiwa_dataset",
     "iiwa_residual_models", "nominal_torques",
-    "tracking_comparison", "plot_tracking", "SarcosData", "IiwaData", "MultitaskGPData",
+    "tracking_comparison", "plot_tracking", "SarcosData", "IiwaModels", "Tracking", "IiwaData", "MultitaskGPData",
     "compute_sarcos", "compute_iiwa", "run_sarcos", "run_iiwa", "compute", "tables", "figures", "run",
 ]
 
-#: Experiment settings per scale.
+#: Experiment settings per scale. Every comparison rests on ``repeats`` = 10
+#: independent training sets per size (the fewest a reading of the book rests
+#: on). The default scale keeps the two sizes that afford it: one session (the
+#: two models on one training set) took 0.9 s at n = 100, 1.4 s at n = 200 and
+#: 11 s at n = 400 (one thread, shared machine), so 10 sets at 100 and 200 cost
+#: about what 2 sets at 100, 200 and 400 did.
 SETTINGS: dict[str, dict[str, Any]] = {
-    "default": dict(sizes=(100, 200, 400), repeats=2, n_restarts=0),
-    "full": dict(sizes=tuple(range(100, 1200, 100)), repeats=5, n_restarts=1),
+    "default": dict(sizes=(100, 200), repeats=10, n_init=1),
+    "full": dict(sizes=tuple(range(100, 1200, 100)), repeats=10, n_init=2),
 }
 
 
-def learning_curves(sizes: Sequence[int], repeats: int, *, n_restarts: int = 0,
+@dataclass(frozen=True)
+class SarcosCurves:
+    """Test nMSE per joint on every training set of :func:`learning_curves`.
+
+    Attributes
+    ----------
+    sizes : ndarray of int, shape (S,)
+        Training-set sizes.
+    gpr, mtgp : ndarray of shape (S, repeats, 7)
+        nMSE on the held-out rows of GPR (seven independent GPs) and of the
+        multi-task GP.
+    mtgp_diagonal : ndarray of shape (S, repeats, 7)
+        The multi-task GP's hyperparameters with the off-diagonal entries of
+        its task covariance removed (seven GPs sharing its length scales).
+    task_correlation : ndarray of shape (S, repeats, 7, 7)
+        The multi-task GP's learned task correlation.
+    """
+
+    sizes: np.ndarray
+    gpr: np.ndarray
+    mtgp: np.ndarray
+    mtgp_diagonal: np.ndarray
+    task_correlation: np.ndarray
+
+    @property
+    def repeats(self) -> int:
+        """Training sets per size."""
+        return int(self.gpr.shape[1])
+
+
+@dataclass(frozen=True)
+class SizeComparison:
+    """The readings at one training-set size, over its training sets.
+
+    ``gpr`` and ``mtgp`` are the mean nMSE over the joints (mean and 95 %
+    interval over the training sets); ``difference`` is multi-task minus GPR,
+    paired by training set (``a_lower``: sets where the multi-task GP is
+    better); ``coupling`` is multi-task minus its diagonal-``K^f`` twin (what
+    the task coupling adds) and ``lengths`` the twin minus GPR (what one shared
+    set of length scales adds).
+    """
+
+    n: int
+    gpr: Interval
+    mtgp: Interval
+    difference: PairedDifference
+    coupling: PairedDifference
+    lengths: PairedDifference
+
+
+def size_comparisons(curves: SarcosCurves) -> tuple[SizeComparison, ...]:
+    """:class:`SizeComparison` per size (needs at least 10 training sets per size)."""
+    out = []
+    for i, n in enumerate(curves.sizes):
+        g, mt, diag = (a[i].mean(axis=1) for a in (curves.gpr, curves.mtgp,
+                                                    curves.mtgp_diagonal))
+        out.append(SizeComparison(n=int(n), gpr=mean_interval(g), mtgp=mean_interval(mt),
+                                  difference=paired_difference(mt, g),
+                                  coupling=paired_difference(mt, diag),
+                                  lengths=paired_difference(diag, g)))
+    return tuple(out)
+
+
+def learning_curves(sizes: Sequence[int], repeats: int, *, n_init: int = 1,
                     random_state: Any = 0, progress: bool = False, n_jobs: int = 1,
                     dask_address: str | None = None, cache_dir: Any = None
-                    ) -> dict[str, np.ndarray]:
+                    ) -> SarcosCurves:
     """nMSE per joint of GPR and multi-task GPR against the training-set size.
 
     Every (size, repeat) pair is one session of :func:`lfdtext.sweep.run_grid`
@@ -75,8 +145,9 @@ def learning_curves(sizes: Sequence[int], repeats: int, *, n_restarts: int = 0,
         Training-set sizes.
     repeats : int
         Random training sets per size (the same sets for both models).
-    n_restarts : int, default 0
-        Optimiser restarts of each model.
+    n_init : int, default 1
+        Optimiser starts of each model (``n_init`` of :class:`GPR` and
+        :class:`MultiTaskGP`).
     random_state : None, int or Generator
     progress : bool
         Show a progress bar.
@@ -86,14 +157,11 @@ def learning_curves(sizes: Sequence[int], repeats: int, *, n_restarts: int = 0,
 
     Returns
     -------
-    dict
-        ``sizes`` (S,), ``gpr`` and ``mtgp`` of shape (S, repeats, 7) with the
-        nMSE on the held-out rows, ``task_correlation`` (S, repeats, 7, 7)
-        learned by the multi-task GP.
+    SarcosCurves
     """
     sizes = [check_int(s, "sizes", minimum=2) for s in sizes]
     repeats = check_int(repeats, "repeats", minimum=1)
-    n_restarts = check_int(n_restarts, "n_restarts", minimum=0)
+    n_init = check_int(n_init, "n_init", minimum=1)
     rng = check_random_state(random_state)
     _, _, pool, _ = sarcos_split()
     points = []
@@ -102,112 +170,220 @@ def learning_curves(sizes: Sequence[int], repeats: int, *, n_restarts: int = 0,
             idx = rng.choice(pool, n, replace=False)
             seed = int(rng.integers(2**31))
             points.append(dict(n=n, repeat=r, rows=[int(i) for i in idx], fit_seed=seed,
-                               n_restarts=n_restarts))
+                               n_init=n_init))
     rows = run_grid(sarcos_session, points, n_jobs=n_jobs, dask_address=dask_address,
                     cache_dir=cache_dir, progress=progress, desc="SARCOS GP vs MTGP")
     shape = (len(sizes), repeats)
-    return {
-        "sizes": np.array(sizes),
-        "gpr": np.array([r["gpr"] for r in rows]).reshape(*shape, 7),
-        "mtgp": np.array([r["mtgp"] for r in rows]).reshape(*shape, 7),
-        "task_correlation": np.array([r["task_correlation"] for r in rows]).reshape(*shape, 7, 7),
-    }
+
+    def stack(key: str, *tail: int) -> np.ndarray:
+        return np.array([r[key] for r in rows], dtype=float).reshape(*shape, *tail)
+
+    return SarcosCurves(sizes=np.array(sizes), gpr=stack("gpr", 7), mtgp=stack("mtgp", 7),
+                        mtgp_diagonal=stack("mtgp_diagonal", 7),
+                        task_correlation=stack("task_correlation", 7, 7))
 
 
 def sarcos_session(params: dict[str, Any], seed: int) -> dict[str, Any]:
     """One training set of :func:`learning_curves`: GPR and multi-task GPR on its rows.
 
     ``params`` holds ``rows`` (indices into the SARCOS rows), ``fit_seed``
-    (both models' ``random_state``) and ``n_restarts``; ``seed`` is not used.
+    (both models' ``random_state``) and ``n_init``; ``seed`` is not used.
     Runs with one BLAS thread (:func:`lfdtext._threads.single_blas_thread`). Returns the
-    test nMSE per joint ``gpr`` and ``mtgp`` and the learned ``task_correlation``.
+    test nMSE per joint ``gpr`` and ``mtgp``, ``mtgp_diagonal`` (the multi-task
+    hyperparameters with the task covariance made diagonal: seven GPs sharing
+    its length scales) and the learned ``task_correlation``.
     """
     X, Y, _, test = sarcos_split()
     idx = np.asarray(params["rows"], dtype=np.intp)
-    n_restarts, fit_seed = int(params["n_restarts"]), int(params["fit_seed"])
+    n_init, fit_seed = int(params["n_init"]), int(params["fit_seed"])
     with single_blas_thread():
-        g = GPR(n_restarts=n_restarts, random_state=fit_seed).fit(X[idx], Y[idx])
+        g = GPR(n_init=n_init, random_state=fit_seed).fit(X[idx], Y[idx])
         gpr = nmse(Y[test], g.predict(X[test]))
-        mt = MultiTaskGP(n_restarts=n_restarts, random_state=fit_seed).fit(X[idx], Y[idx])
+        mt = MultiTaskGP(n_init=n_init, random_state=fit_seed).fit(X[idx], Y[idx])
         mtgp = nmse(Y[test], mt.predict(X[test]))
-    return {"gpr": gpr, "mtgp": mtgp, "task_correlation": mt.task_correlation_}
+        diagonal = np.column_stack([
+            GPR(length_scale=mt.length_scale_, signal_variance=mt.task_covariance_[k, k],
+                noise_variance=mt.noise_variance_[k], optimize=False)
+            .fit(X[idx], Y[idx, k]).predict(X[test]) for k in range(Y.shape[1])])
+    return {"gpr": gpr, "mtgp": mtgp, "mtgp_diagonal": nmse(Y[test], diagonal),
+            "task_correlation": mt.task_correlation_}
 
 
-def plot_learning_curves(curves: dict[str, np.ndarray], joints: Sequence[int] = range(7)):
-    """One panel per joint: mean nMSE (+- one std over training sets) against n."""
+def _mean_and_half_width(e: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Mean over the training sets (axis 1) and the half-width of its 95 % interval."""
+    from scipy import stats
+
+    mean = e.mean(axis=1)
+    if e.shape[1] < 2:
+        return mean, None
+    t = stats.t.ppf(0.975, e.shape[1] - 1)
+    return mean, t * e.std(axis=1, ddof=1) / np.sqrt(e.shape[1])
+
+
+def plot_learning_curves(curves: SarcosCurves, joints: Sequence[int] = range(7)) -> Any:
+    """One panel per joint, three to a row: mean test nMSE against n, with the
+    95 % interval of the mean over the training sets."""
     plt = pyplot()
 
     joints = list(joints)
-    ncol = min(4, len(joints))
-    nrow = int(np.ceil(len(joints) / ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.7 * nrow), squeeze=False)
-    n = curves["sizes"]
+    ncol = min(3, len(joints))
+    nrow = int(np.ceil((len(joints) + 1) / ncol))        # one panel more for the legend
+    fig, axes = plt.subplots(nrow, ncol, figsize=(2.5 * ncol, 2.2 * nrow), squeeze=False)
+    n = curves.sizes
     for ax, j in zip(axes.flat, joints):
-        for key, label, style in (("gpr", "GPR", "o-"), ("mtgp", "multi-task GPR", "s--")):
-            e = curves[key][:, :, j]
-            ax.errorbar(n, e.mean(1), yerr=e.std(1) if e.shape[1] > 1 else None,
-                        fmt=style, ms=4, capsize=2, label=label)
-        ax.set_title(f"joint {j + 1}")
+        for e, label, style in ((curves.gpr, "GPR", "o-"),
+                                (curves.mtgp, "multi-task GPR", "s--")):
+            mean, half = _mean_and_half_width(e[:, :, j])
+            ax.errorbar(n, mean, yerr=half, fmt=style, ms=4, capsize=2, label=label)
+        ax.set_title(f"joint {j + 1}", fontsize=10)
         ax.set_yscale("log")
+        ax.tick_params(labelsize=9, which="both")
         ax.grid(alpha=0.3, which="both")
     for k, ax in enumerate(axes.flat[:len(joints)]):
         if k + ncol >= len(joints):  # no panel below this one
-            ax.set_xlabel("training examples n")
+            ax.set_xlabel("training examples n", fontsize=9)
     for ax in axes[:, 0]:
-        ax.set_ylabel("nMSE (test)")
+        ax.set_ylabel("test nMSE", fontsize=9)
     for ax in list(axes.flat)[len(joints):]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=8)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    axes.flat[len(joints)].legend(handles, labels, loc="center", fontsize=9, frameon=False)
     fig.tight_layout()
     return fig
 
 
-def _table(curves: dict[str, np.ndarray]) -> Table:
-    rows = []
-    for i, n in enumerate(curves["sizes"]):
-        for key, label in (("gpr", "GPR"), ("mtgp", "multi-task GPR")):
-            e = curves[key][i].mean(0)
-            rows.append([int(n), label, *[float(v) for v in e], float(e.mean())])
-    return Table(["n", "model", *[f"joint {j}" for j in range(1, 8)], "mean"], rows,
-                 caption="SARCOS: test nMSE per joint (mean over random training sets)")
+def _table(curves: SarcosCurves) -> Table:
+    """Mean test nMSE per joint and size (over the training sets), numbers only."""
+    rows: list[Sequence[Any]] = []
+    for i, n in enumerate(curves.sizes):
+        g, mt = curves.gpr[i].mean(axis=0), curves.mtgp[i].mean(axis=0)
+        for j in range(g.size):
+            rows.append([int(n), j + 1, float(g[j]), float(mt[j]), float(mt[j] / g[j])])
+    return Table(["n", "joint", "GPR", "multi-task GPR", "ratio"], rows,
+                 labels={"ratio": "multi-task / GPR"},
+                 caption=f"SARCOS: test nMSE per joint, mean over {curves.repeats} random "
+                         "training sets per size",
+                 name="tbl-multitask_gp-sarcos-joints")
 
 
-@dataclass
+def _comparison_table(comparisons: Sequence[SizeComparison]) -> Table:
+    """The paired comparison per size: both means and the difference with its interval."""
+    rows: list[Sequence[Any]] = [[c.n, c.gpr.mean, c.mtgp.mean, c.difference.difference.mean,
+             c.difference.difference.low, c.difference.difference.high,
+             c.difference.a_lower] for c in comparisons]
+    n_sets = comparisons[0].difference.n if comparisons else 0
+    return Table(["n", "GPR", "multi-task GPR", "difference", "low", "high", "mtgp_lower"],
+                 rows, formats={"difference": ".2g", "low": ".2g", "high": ".2g"},
+                 labels={"difference": "multi-task − GPR", "low": "95 % low",
+                         "high": "95 % high", "mtgp_lower": "multi-task better"},
+                 caption=f"SARCOS: mean test nMSE over the seven joints, mean over {n_sets} "
+                         "training sets per size; the difference is paired by training set, "
+                         "with its 95 % interval and the number of sets on which the "
+                         "multi-task GP is better",
+                 name="tbl-multitask_gp-sarcos")
+
+
+def _parts_table(comparisons: Sequence[SizeComparison]) -> Table:
+    """The two ties of the multi-task GP, each as a paired difference per size."""
+    rows: list[Sequence[Any]] = []
+    for c in comparisons:
+        for part, d in (("task coupling through K^f", c.coupling),
+                        ("one shared set of length scales", c.lengths)):
+            iv = d.difference
+            rows.append([c.n, part, iv.mean, iv.low, iv.high, d.a_lower])
+    n_sets = comparisons[0].difference.n if comparisons else 0
+    return Table(["n", "tie", "change", "low", "high", "lowers"], rows,
+                 formats={"change": ".2g", "low": ".2g", "high": ".2g"},
+                 labels={"change": "change of mean nMSE", "low": "95 % low",
+                         "high": "95 % high", "lowers": "sets it lowers"},
+                 caption=f"SARCOS: what each tie of the multi-task GP does to the mean test "
+                         f"nMSE, over {n_sets} training sets per size. Task coupling: the "
+                         "multi-task GP against the same hyperparameters with the "
+                         "off-diagonal task covariances removed; shared length scales: "
+                         "that diagonal twin against GPR's seven sets of length scales",
+                 name="tbl-multitask_gp-parts")
+
+
+@dataclass(frozen=True)
 class SarcosData:
     """What :func:`compute_sarcos` returns.
 
     Attributes
     ----------
-    settings : dict
+    settings : dict of str to object
         ``SETTINGS[scale]``.
-    curves : dict
-        :func:`learning_curves`' result: ``sizes``, ``gpr``, ``mtgp``, ``task_correlation``.
+    curves : SarcosCurves
+        :func:`learning_curves`' result.
+    comparisons : tuple of SizeComparison
+        :func:`size_comparisons` of the curves (empty below 10 sets per size).
     """
 
-    settings: dict
-    curves: dict
+    settings: dict[str, object]
+    curves: SarcosCurves
+    comparisons: tuple[SizeComparison, ...]
 
 
-@dataclass
+@dataclass(frozen=True)
+class IiwaModels:
+    """What :func:`iiwa_residual_models` returns.
+
+    Attributes
+    ----------
+    arm, nominal : Arm
+        The true arm and the nominal model (wrong masses, no friction).
+    gpr, mtgp : GPR, MultiTaskGP
+        The residual models.
+    X_train, trajectory_train : ndarray
+        The training rows and the trajectory each comes from.
+    X_test, Y_test, trajectory_test : ndarray
+        The held-out trajectories' rows, torques and trajectory indices.
+    nmse : dict of str to ndarray (7,)
+        Per-joint nMSE on the held-out trajectories of each feed-forward model.
+    nmse_seen : dict of str to ndarray (7,)
+        The same for the two learned models on the training trajectories' rows
+        not used for training (10 ms neighbours of training rows).
+    """
+
+    arm: Any
+    nominal: Any
+    gpr: GPR
+    mtgp: MultiTaskGP
+    X_train: np.ndarray
+    trajectory_train: np.ndarray
+    X_test: np.ndarray
+    Y_test: np.ndarray
+    trajectory_test: np.ndarray
+    nmse: dict[str, np.ndarray]
+    nmse_seen: dict[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """What :func:`tracking_comparison` returns: the reference's times and,
+    per controller, its :class:`~lfdtext.robot.simulation.TrackingResult`."""
+
+    t: np.ndarray
+    results: dict[str, Any]
+
+
+@dataclass(frozen=True)
 class IiwaData:
     """What :func:`compute_iiwa` returns.
 
     Attributes
     ----------
-    settings : dict
+    settings : dict of str to object
         ``IIWA_SETTINGS[scale]``.
-    models : dict
-        :func:`iiwa_residual_models`' result (arms, fitted models, held-out nMSE).
-    tracking : dict
-        :func:`tracking_comparison`' result: ``t`` and ``results`` (controller -> TrackingResult).
+    models : IiwaModels
+    tracking : Tracking
     """
 
-    settings: dict
-    models: dict
-    tracking: dict
+    settings: dict[str, object]
+    models: IiwaModels
+    tracking: Tracking
 
 
-@dataclass
+@dataclass(frozen=True)
 class MultitaskGPData:
     """What :func:`compute` returns: both parts of the chapter."""
 
@@ -223,18 +399,28 @@ def compute_sarcos(scale: str = "default", progress: bool = False, *, n_jobs: in
     :func:`lfdtext.sweep.run_grid` (see :func:`learning_curves`).
     """
     s = SETTINGS[check_scale(scale)]
-    curves = learning_curves(s["sizes"], s["repeats"], n_restarts=s["n_restarts"],
+    curves = learning_curves(s["sizes"], s["repeats"], n_init=s["n_init"],
                              random_state=0, progress=progress, n_jobs=n_jobs,
                              dask_address=dask_address, cache_dir=cache_dir)
-    return SarcosData(settings=dict(s), curves=curves)
+    comparisons = size_comparisons(curves) if curves.repeats >= MIN_DRAWS else ()
+    return SarcosData(settings=dict(s), curves=curves, comparisons=comparisons)
+
+
+def _sarcos_tables(data: SarcosData) -> dict[str, Table]:
+    out = {"sarcos_nmse": _table(data.curves)}
+    if data.comparisons:
+        out["sarcos_comparison"] = _comparison_table(data.comparisons)
+        out["sarcos_parts"] = _parts_table(data.comparisons)
+    return out
 
 
 def run_sarcos(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
                dask_address: str | None = None, cache_dir: Any = None) -> Result:
-    """:func:`compute_sarcos` with its table and figure."""
+    """:func:`compute_sarcos` with its table and figure: the multi-task GP fitted with the
+    task-covariance gradient of Eq. :math:numref:`eq-mt-grad-kf` against one GPR per joint."""
     data = compute_sarcos(scale, progress, n_jobs=n_jobs, dask_address=dask_address,
                           cache_dir=cache_dir)
-    return Result(tables={"sarcos_nmse": _table(data.curves)},
+    return Result(tables=_sarcos_tables(data),
                   figures={"sarcos_nmse": plot_learning_curves(data.curves)}, data=data)
 
 
@@ -244,12 +430,12 @@ def run_sarcos(scale: str = "default", progress: bool = False, *, n_jobs: int = 
 #: Settings of the iiwa experiment per scale: excitation trajectories for
 #: training and for testing (each ``trajectory_duration`` seconds at 100 Hz),
 #: training rows drawn from the training trajectories, the length of the
-#: tracked trajectory (``duration``) and the optimiser restarts.
+#: tracked trajectory (``duration``) and the optimiser starts (``n_init``).
 IIWA_SETTINGS: dict[str, dict[str, Any]] = {
     "default": dict(n_train_trajectories=3, n_test_trajectories=2, trajectory_duration=10.0,
-                    n_train=250, duration=4.0, n_restarts=0),
+                    n_train=250, duration=4.0, n_init=1),
     "full": dict(n_train_trajectories=8, n_test_trajectories=4, trajectory_duration=10.0,
-                 n_train=800, duration=10.0, n_restarts=1),
+                 n_train=800, duration=10.0, n_init=2),
 }
 
 #: Link-mass errors of the nominal rigid-body model (scale on each link's mass and inertia).
@@ -322,8 +508,8 @@ def iiwa_dataset(sim: Any, n_trajectories: int, duration: float = 10.0, *,
 
 def iiwa_residual_models(n_train_trajectories: int = 3, n_test_trajectories: int = 2,
                          n_train: int = 250, *, trajectory_duration: float = 10.0,
-                         n_restarts: int = 0, noise_std: float = 0.2,
-                         random_state: Any = 0) -> dict[str, Any]:
+                         n_init: int = 1, noise_std: float = 0.2,
+                         random_state: Any = 0) -> IiwaModels:
     """Learn the iiwa's torque residual over a nominal rigid-body model.
 
     The "true" arm is the MuJoCo plant (:class:`lfdtext.robot.MujocoArm` of
@@ -336,15 +522,7 @@ def iiwa_residual_models(n_train_trajectories: int = 3, n_test_trajectories: int
 
     Returns
     -------
-    dict
-        ``arm``, ``nominal`` (Arm objects), ``gpr``, ``mtgp`` (fitted models),
-        ``X_train`` and ``trajectory_train`` (the training rows and the
-        trajectory each comes from), ``X_test``, ``Y_test``,
-        ``trajectory_test`` (the held-out trajectories' rows), ``nmse``
-        (dict model -> per-joint nMSE on the held-out trajectories of the
-        torque predicted by each feed-forward model) and ``nmse_seen``
-        (the same for the two learned models on the training trajectories'
-        rows not used for training: 10 ms neighbours of training rows).
+    IiwaModels
     """
     # lazy: MuJoCo (with its GL set-up) is loaded only by the experiments that simulate
     from lfdtext.robot.simulation import MujocoArm   # lazy: it loads MuJoCo
@@ -368,23 +546,28 @@ def iiwa_residual_models(n_train_trajectories: int = 3, n_test_trajectories: int
     R = Y - nominal_torques(nominal, X)
     seed = int(rng.integers(2**31))
     with single_blas_thread():
-        gpr = GPR(n_restarts=n_restarts, random_state=seed).fit(X[tr], R[tr])
-        mtgp = MultiTaskGP(n_restarts=n_restarts, random_state=seed).fit(X[tr], R[tr])
+        gpr = GPR(n_init=n_init, random_state=seed).fit(X[tr], R[tr])
+        mtgp = MultiTaskGP(n_init=n_init, random_state=seed).fit(X[tr], R[tr])
         base = nominal_torques(nominal, X[te])
-        scores = {
-            "nominal rigid body": nmse(Y[te], base),
-            "exact rigid body (no friction)": nmse(Y[te], nominal_torques(arm, X[te])),
-            "nominal + GPR": nmse(Y[te], base + gpr.predict(X[te])),
-            "nominal + multi-task GPR": nmse(Y[te], base + mtgp.predict(X[te])),
+        scores: dict[str, np.ndarray] = {
+            "nominal rigid body": _joint_nmse(Y[te], base),
+            "exact rigid body (no friction)": _joint_nmse(Y[te], nominal_torques(arm, X[te])),
+            "nominal + GPR": _joint_nmse(Y[te], base + gpr.predict(X[te])),
+            "nominal + multi-task GPR": _joint_nmse(Y[te], base + mtgp.predict(X[te])),
         }
         base_seen = nominal_torques(nominal, X[seen])
-        seen_scores = {
-            "nominal + GPR": nmse(Y[seen], base_seen + gpr.predict(X[seen])),
-            "nominal + multi-task GPR": nmse(Y[seen], base_seen + mtgp.predict(X[seen])),
+        seen_scores: dict[str, np.ndarray] = {
+            "nominal + GPR": _joint_nmse(Y[seen], base_seen + gpr.predict(X[seen])),
+            "nominal + multi-task GPR": _joint_nmse(Y[seen], base_seen + mtgp.predict(X[seen])),
         }
-    return dict(arm=arm, nominal=nominal, gpr=gpr, mtgp=mtgp, X_train=X[tr],
-                trajectory_train=traj[tr], X_test=X[te], Y_test=Y[te], trajectory_test=traj[te],
-                nmse=scores, nmse_seen=seen_scores)
+    return IiwaModels(arm=arm, nominal=nominal, gpr=gpr, mtgp=mtgp, X_train=X[tr],
+                      trajectory_train=traj[tr], X_test=X[te], Y_test=Y[te],
+                      trajectory_test=traj[te], nmse=scores, nmse_seen=seen_scores)
+
+
+def _joint_nmse(y_true: np.ndarray, y_pred: np.ndarray) -> np.ndarray:
+    """:func:`lfdtext.gp.nmse` per joint, as an array."""
+    return np.asarray(nmse(y_true, y_pred), dtype=float)
 
 
 def nominal_torques(arm: Any, X: np.ndarray) -> np.ndarray:
@@ -393,8 +576,8 @@ def nominal_torques(arm: Any, X: np.ndarray) -> np.ndarray:
     return np.asarray(arm.inverse_dynamics(X[:, :nq], X[:, nq:2 * nq], X[:, 2 * nq:]))
 
 
-def tracking_comparison(models: dict[str, Any], duration: float = 4.0,
-                        random_state: Any = 123) -> dict[str, Any]:
+def tracking_comparison(models: IiwaModels, duration: float = 4.0,
+                        random_state: Any = 123) -> Tracking:
     """Track one unseen excitation trajectory in MuJoCo with five feed-forward terms.
 
     Controllers: PD alone; PD + exact rigid-body model (true masses, no
@@ -404,18 +587,17 @@ def tracking_comparison(models: dict[str, Any], duration: float = 4.0,
 
     Returns
     -------
-    dict
-        ``t``, and ``results``: controller name -> :class:`TrackingResult`.
+    Tracking
     """
     # lazy: MuJoCo (with its GL set-up) is loaded only by the experiments that simulate
     from lfdtext.robot.simulation import MujocoArm   # lazy: it loads MuJoCo
 
-    arm, nominal = models["arm"], models["nominal"]
-    gpr, mtgp = models["gpr"], models["mtgp"]
+    arm, nominal = models.arm, models.nominal
+    gpr, mtgp = models.gpr, models.mtgp
     t, q, v, a = excitation_trajectory(arm, duration, IIWA_DT, random_state=random_state)
 
-    def with_residual(model):
-        def ff(q, v, a):
+    def with_residual(model: Any) -> Any:
+        def ff(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
             X = np.hstack([q, v, a])
             return nominal_torques(nominal, X) + model.predict(X)
         return ff
@@ -434,47 +616,57 @@ def tracking_comparison(models: dict[str, Any], duration: float = 4.0,
                        for name, ff in controllers.items()}
     finally:
         sim.close()
-    return {"t": t, "results": results}
+    return Tracking(t=t, results=results)
 
 
-def plot_tracking(tracking: dict[str, Any]):
-    """Tool-position error over time and RMS joint error per joint, per controller."""
+def plot_tracking(tracking: Tracking) -> Any:
+    """Tool-position error over time (top) and RMS joint error per joint (bottom),
+    per controller."""
     plt = pyplot()
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.6), gridspec_kw={"width_ratios": [3, 2]})
-    res = tracking["results"]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.2, 6.4))
+    res = tracking.results
     width = 0.8 / len(res)
     for i, (name, r) in enumerate(res.items()):
         ax1.semilogy(r.t, 1e3 * np.maximum(r.ee_error, 1e-6), lw=1.2, label=name)
         ax2.bar(np.arange(1, 8) + (i - (len(res) - 1) / 2) * width, 1e3 * r.joint_rms,
                 width=width, label=name)
-    ax1.set_xlabel("time (s)")
-    ax1.set_ylabel("tool position error (mm)")
+    ax1.set_xlabel("time (s)", fontsize=10)
+    ax1.set_ylabel("tool position error (mm)", fontsize=10)
     ax1.set_ylim(bottom=0.1)
     ax1.grid(alpha=0.3, which="both")
-    ax1.legend(fontsize=7)
+    ax1.legend(fontsize=9, ncol=2, loc="upper center", bbox_to_anchor=(0.5, 1.32),
+               frameon=False)
     ax2.set_yscale("log")
-    ax2.set_xlabel("joint")
-    ax2.set_ylabel("RMS joint error (mrad)")
+    ax2.set_xlabel("joint", fontsize=10)
+    ax2.set_ylabel("RMS joint error (mrad)", fontsize=10)
     ax2.grid(alpha=0.3, axis="y", which="both")
+    for ax in (ax1, ax2):
+        ax.tick_params(labelsize=9, which="both")
     fig.tight_layout()
     return fig
 
 
-def _tracking_table(tracking: dict[str, Any]) -> Table:
-    rows = []
-    for name, r in tracking["results"].items():
-        rows.append([name, *[float(1e3 * e) for e in r.joint_rms], float(1e3 * r.ee_rms),
-                     float(1e3 * r.ee_max)])
-    return Table(["controller", *[f"joint {j} (mrad)" for j in range(1, 8)],
-                  "tool RMS (mm)", "tool max (mm)"], rows,
-                 caption="iiwa in MuJoCo: tracking error of an unseen trajectory")
+def _tracking_table(tracking: Tracking) -> Table:
+    rows: list[Sequence[Any]] = [[name, float(1e3 * r.ee_rms), float(1e3 * r.ee_max),
+             float(1e3 * np.mean(r.joint_rms)), float(1e3 * np.max(r.joint_rms))]
+            for name, r in tracking.results.items()]
+    return Table(["controller", "tool RMS (mm)", "tool max (mm)", "joint RMS mean (mrad)",
+                  "joint RMS max (mrad)"], rows,
+                 caption="iiwa in MuJoCo: tracking error of one unseen trajectory (joint "
+                         "RMS errors: mean and largest over the seven joints)",
+                 name="tbl-multitask_gp-iiwa-tracking")
 
 
 def _nmse_table(scores: dict[str, np.ndarray]) -> Table:
-    rows = [[name, *[float(v) for v in e], float(np.mean(e))] for name, e in scores.items()]
-    return Table(["torque model", *[f"joint {j}" for j in range(1, 8)], "mean"], rows,
-                 caption="iiwa: nMSE of the predicted joint torques on held-out trajectories")
+    names = list(scores)
+    rows: list[Sequence[Any]] = [[str(j + 1), *[float(scores[k][j]) for k in names]]
+                                 for j in range(7)]
+    rows.append(["mean", *[float(np.mean(scores[k])) for k in names]])
+    return Table(["joint", *names], rows,
+                 caption="iiwa: nMSE of the predicted joint torques on the held-out "
+                         "trajectories, per torque model",
+                 name="tbl-multitask_gp-iiwa-nmse")
 
 
 def compute_iiwa(scale: str = "default", progress: bool = False) -> IiwaData:
@@ -483,7 +675,7 @@ def compute_iiwa(scale: str = "default", progress: bool = False) -> IiwaData:
     bar = tqdm(total=2, disable=not progress, desc="iiwa GP control")
     models = iiwa_residual_models(s["n_train_trajectories"], s["n_test_trajectories"],
                                   s["n_train"], trajectory_duration=s["trajectory_duration"],
-                                  n_restarts=s["n_restarts"])
+                                  n_init=s["n_init"])
     bar.update()
     tracking = tracking_comparison(models, duration=s["duration"])
     bar.update()
@@ -494,7 +686,7 @@ def compute_iiwa(scale: str = "default", progress: bool = False) -> IiwaData:
 def run_iiwa(scale: str = "default", progress: bool = False) -> Result:
     """:func:`compute_iiwa` with its tables and figure."""
     data = compute_iiwa(scale, progress)
-    return Result(tables={"iiwa_nmse": _nmse_table(data.models["nmse"]),
+    return Result(tables={"iiwa_nmse": _nmse_table(data.models.nmse),
                           "iiwa_tracking": _tracking_table(data.tracking)},
                   figures={"iiwa_tracking": plot_tracking(data.tracking)}, data=data)
 
@@ -512,9 +704,10 @@ def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
 
 
 def tables(data: MultitaskGPData) -> dict[str, Table]:
-    """Tables ``sarcos_nmse``, ``iiwa_nmse`` and ``iiwa_tracking``."""
-    return {"sarcos_nmse": _table(data.sarcos.curves),
-            "iiwa_nmse": _nmse_table(data.iiwa.models["nmse"]),
+    """Tables ``sarcos_nmse``, ``sarcos_comparison`` and ``sarcos_parts`` (with 10 or
+    more training sets per size), ``iiwa_nmse`` and ``iiwa_tracking``."""
+    return {**_sarcos_tables(data.sarcos),
+            "iiwa_nmse": _nmse_table(data.iiwa.models.nmse),
             "iiwa_tracking": _tracking_table(data.iiwa.tracking)}
 
 

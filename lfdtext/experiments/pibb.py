@@ -1,22 +1,24 @@
-"""Policy improvement with PI^BB on the via-point task (the "Policy improvement with PI^BB" chapter).
+"""Policy improvement with PIᴮᴮ on the via-point task (the "Policy improvement with PIᴮᴮ" chapter).
 
 The experiment of Munzer, Stulp & Sigaud (Sec. 5): a DMP's forcing term is
 learned from a cubic demonstration by a function approximator of
 :mod:`lfdtext.approximators` (imitation), then a chosen subset of the
-approximator's parameters is optimised by PI^BB (:class:`lfdtext.pibb.PIBB`)
+approximator's parameters is optimised by PIᴮᴮ (:class:`lfdtext.pibb.PIBB`)
 on the via-point cost (:class:`lfdtext.viapoint.ViapointTask`). This module
 measures
 
-* one PI^BB update on ``J(theta) = ||theta||`` in two dimensions (the paper's
+* one PIᴮᴮ update on ``J(theta) = ||theta||`` in two dimensions (the paper's
   Fig. 3) and the iterations that follow;
 * the demonstration against the exact optimum of the cost (Fig. 4), under
   both conventions of the acceleration term;
 * the exploration collapse of the covariance update (24) as printed, against
   an exploration decay and against eq 24 low-pass filtered by a learning rate
-  (the reference implementation's covariance adaptation), and why the decay
-  stalls on the via-point ridge (:func:`via_share`);
-* lfdtext's PI^BB on the reference implementation's own 2-D demo, beside the
-  reference's measured costs;
+  (the reference implementation's covariance adaptation), from the paper's
+  initial explorations and a larger one, over 10 seeds each, and why the
+  decay stalls on the via-point ridge (:func:`via_share`);
+* lfdtext's PIᴮᴮ on the reference implementation's own 2-D demo, beside the
+  reference's costs (:data:`REFERENCE_COSTS`, measured by
+  ``benchmarks/reference/dmpbbo_viapoint.py``);
 * a grid of learning sessions (approximator x its meta-parameters x parameter
   subset x initial exploration x repeats; the paper's Table 2) through
   :func:`lfdtext.sweep.run_grid`, reduced at the default scale and the paper's
@@ -24,7 +26,13 @@ measures
   paper's Table 3 and the exact optimum of each session's parameterisation,
   the learning curves of the best 10 % of the sessions (Fig. 5), the
   sensitivity to the meta-parameters (Fig. 7) and decision trees over the
-  meta-parameters (Fig. 6; scikit-learn's entropy tree standing in for C4.5).
+  meta-parameters (Fig. 6; scikit-learn's entropy tree standing in for C4.5);
+* the settings selected on the grid (the best of each approximator, and of
+  each size and covariance update) re-run on fresh seeds, common to all of
+  them (:func:`held_out`): the numbers the chapter compares.
+
+The grid (layout and the session with its exact optimum) lives in
+:mod:`lfdtext.viapoint.grid`, shared with ``benchmarks/bench_pibb.py``.
 
 Every session also reports the exact optimum of its own parameterisation
 when the selected blocks enter the forcing term linearly (offsets, slopes):
@@ -32,26 +40,43 @@ no mean cost along a learning curve may lie below it.
 """
 from __future__ import annotations
 
-import itertools
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
 from lfdtext.approximators import LWR, RBFN
-from lfdtext.experiments import Result, Table, check_scale, register
+from lfdtext.experiments import Result, Table, check_scale, mean_interval, register
 from lfdtext.experiments._figures import closed, pyplot
-from lfdtext.pibb import PIBB
+from lfdtext.experiments._stats import Interval
+from lfdtext.pibb import PIBB, PIBBHistory
 from lfdtext.sweep import run_grid
 from lfdtext.viapoint import (ViapointTask, check_not_below_optimum, make_approximator,
-                              pibb_session, reference_demo_costs)
+                              reference_demo_costs)
+from lfdtext.viapoint.grid import PAPER_SIGMA0, TABLE2, layout_grid, session_with_optimum
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from lfdtext.viapoint.task import AffineRollout
 
 __all__ = [
     "SETTINGS",
     "PUBLISHED_BEST",
     "REFERENCE_MEDIANS",
+    "REFERENCE_COSTS",
+    "Session",
+    "Setting",
+    "SizeBest",
+    "HeldOut",
+    "CollapseRun",
+    "Optimum",
+    "TreeSplit",
+    "Tree",
+    "held_out",
     "grid",
     "session",
     "summary",
@@ -82,9 +107,24 @@ __all__ = [
 #: Table 3 of the paper: best final cost per approximator (RBFN has no row).
 PUBLISHED_BEST = {"LWR": 0.0416, "LWPR": 0.0460, "GMR": 0.0413, "IRFRLS": 0.0448}
 
-#: Medians of 10 seeds of the reference implementation dmpbbo on its 2-D via-point
-#: demo (cost of the mean after the last update), measured by running it.
-REFERENCE_MEDIANS = {"decay": 0.066, "fixed": 0.173}
+#: Costs of the reference implementation dmpbbo on its own 2-D via-point demo, one per seed
+#: (numpy's global generator seeded 0-9): the cost of the mean at its last evaluation, which
+#: comes after 39 updates (dmpbbo evaluates the mean before each of its 40 updates). Source:
+#: https://github.com/stulp/dmpbbo at commit 5f90d3c5d0a666c2294b0d71e41e8799f06416c5,
+#: ``demos/python/bbo_of_dmps/demo_bbo_of_dmps.py`` in two dimensions with
+#: ``UpdaterCovarDecay(covar_decay_factor=0.9)`` ("decay") and ``UpdaterMean`` ("fixed");
+#: measured by ``python benchmarks/reference/dmpbbo_viapoint.py PATH_TO_DMPBBO``, which needs
+#: a checkout of dmpbbo (not a dependency, so the book does not re-run it).
+REFERENCE_COSTS: dict[str, tuple[float, ...]] = {
+    "decay": (0.05289, 0.07167, 0.04608, 0.09529, 0.06667, 0.0509, 0.06589, 0.05721,
+              0.07961, 0.06791),
+    "fixed": (0.1197, 0.1146, 0.1287, 0.1919, 0.2615, 0.1409, 0.225, 0.09472, 0.1818,
+              0.1581),
+}
+
+#: Medians of :data:`REFERENCE_COSTS` (after 39 updates).
+REFERENCE_MEDIANS: dict[str, float] = {c: float(np.median(v))
+                                       for c, v in REFERENCE_COSTS.items()}
 
 #: What Sec. 5.1.2 of the paper says of its C4.5 trees (Fig. 6; the figure itself is not in
 #: the text): the readings the book compares its own trees with.
@@ -103,14 +143,6 @@ PAPER_TREE_READINGS = (
 #: session cache (``python benchmarks/bench_pibb.py --full-sample 160``).
 FULL_GRID_THROUGHPUT = {"sessions": 201, "seconds": 363.0, "step": 160}
 
-_PAPER_SIGMA0 = (1e-2, 1e-3, 1e-4)
-_LINEAR = {"offsets", "slopes"}
-
-
-def _subsets(blocks: tuple[str, ...]) -> tuple[str, ...]:
-    """Every non-empty subset of ``blocks``, joined by "+" (the paper's boolean selectors)."""
-    return tuple("+".join(c) for r in range(1, len(blocks) + 1)
-                 for c in itertools.combinations(blocks, r))
 
 
 #: Experiment settings per scale. ``approximators`` maps a name to (settings axes, selectors).
@@ -120,41 +152,30 @@ SETTINGS: dict[str, dict[str, Any]] = {
             "LWR": ({"n_basis": (3, 5, 7, 10, 13)}, ("offsets", "offsets+slopes")),
             "RBFN": ({"n_basis": (3, 5, 7, 10, 13)}, ("offsets",)),
         },
-        sigma0=(1e-2, 0.3, 1.0),
-        repeats=3,
+        sigma0=(1e-2, 1.0),
+        repeats=2,
         n_updates=500,
         covariance=("decay", "pibb"),
         decay=0.99,
         learning_rate=0.05,
-        collapse=dict(n_basis=5, selector="offsets", sigma0=(1e-2, 1.0), n_seeds=5,
-                      n_updates=500),
+        collapse=dict(n_basis=5, selector="offsets", sigma0=(1e-4, 1e-3, 1e-2, 1.0),
+                      n_seeds=10, n_updates=500),
+        held_out=dict(first_seed=10_000, repeats=10, by_size=("LWR",)),
         reference_seeds=10,
         pibb_2d=dict(theta0=(4.0, 3.0), sigma0=1.0, n_updates=30),
         top_fraction=0.10,
     ),
     "full": dict(
-        approximators={
-            "LWR": ({"n_basis": tuple(range(1, 24))},
-                    _subsets(("offsets", "slopes", "positions", "shapes"))),
-            "GMR": ({"n_components": tuple(range(1, 16))},
-                    _subsets(("offsets", "slopes", "positions", "shapes", "priors"))),
-            "IRFRLS": ({"n_features": (10, 15, 20), "gamma": (2.0, 5.0, 10.0),
-                        "regularization": (0.01, 0.05, 0.10)},
-                       _subsets(("offsets", "positions", "shapes"))),
-            "RBFN": ({"n_basis": tuple(range(1, 24))},
-                     _subsets(("offsets", "positions", "shapes"))),
-            # last: its sessions need lfdtext.approximators.LWPR on two outputs
-            "LWPR": ({"w_gen": (0.2, 0.5, 0.75), "init_D": (200.0, 500.0, 1000.0, 1200.0)},
-                     _subsets(("offsets", "slopes", "positions", "shapes"))),
-        },
-        sigma0=_PAPER_SIGMA0 + (0.1, 0.3, 1.0),
+        approximators=TABLE2,
+        sigma0=PAPER_SIGMA0 + (0.1, 0.3, 1.0),
         repeats=4,
         n_updates=1000,
         covariance=("pibb",),
         decay=0.99,
         learning_rate=0.05,
-        collapse=dict(n_basis=5, selector="offsets", sigma0=(1e-2, 1.0), n_seeds=10,
-                      n_updates=1000),
+        collapse=dict(n_basis=5, selector="offsets", sigma0=(1e-4, 1e-3, 1e-2, 1.0),
+                      n_seeds=10, n_updates=1000),
+        held_out=dict(first_seed=10_000, repeats=10, by_size=tuple(TABLE2)),
         reference_seeds=10,
         pibb_2d=dict(theta0=(4.0, 3.0), sigma0=1.0, n_updates=30),
         top_fraction=0.10,
@@ -172,104 +193,215 @@ def grid(scale: str = "default") -> list[dict[str, Any]]:
     arguments of :func:`lfdtext.viapoint.pibb_session`.
     """
     cfg = SETTINGS[check_scale(scale)]
-    points = []
-    for name, (axes, selectors) in cfg["approximators"].items():
-        keys = list(axes)
-        for values in itertools.product(*(axes[k] for k in keys)):
-            fa = dict(zip(keys, values))
-            for selector in selectors:
-                for covar in cfg["covariance"]:
-                    for sigma0 in cfg["sigma0"]:
-                        for r in range(cfg["repeats"]):
-                            points.append(dict(
-                                approximator=name, fa=fa, selector=selector,
-                                sigma0=float(sigma0), n_updates=cfg["n_updates"],
-                                covar_update=covar,
-                                decay=cfg["decay"] if covar == "decay" else None,
-                                learning_rate=cfg["learning_rate"] if covar == "pibb" else None,
-                                repeat=r))
-    return points
+    return layout_grid(cfg["approximators"], cfg["sigma0"], cfg["repeats"], cfg["n_updates"],
+                       cfg["covariance"], cfg["decay"], cfg["learning_rate"])
 
 
-def _model(name: str, fa: dict[str, Any], seed: int):
+def _model(name: str, fa: dict[str, Any], seed: int) -> Any:
     return make_approximator(name, fa, seed)
 
 
 def session(params: dict[str, Any], seed: int) -> dict[str, Any]:
-    """One learning session (:func:`lfdtext.viapoint.pibb_session`) and its exact optimum.
+    """One learning session and its exact optimum (:func:`lfdtext.viapoint.grid.session_with_optimum`).
 
     Returns the session's ``initial_cost``, ``final_cost`` and ``curve``,
     plus ``optimum``: the exact minimum of the cost over the session's own
-    parameterisation (the approximator fitted as in the session) when the
-    selected blocks are linear (offsets, slopes) and the cost's quadratic part
-    is definite in them, else NaN.
+    parameterisation when the selected blocks are linear (offsets, slopes) and
+    the cost's quadratic part is definite in them, else NaN.
     """
-    out = dict(pibb_session(params, seed))
-    blocks = set(params["selector"].split("+"))
-    optimum = float("nan")
-    if blocks <= _LINEAR:
-        task = ViapointTask(params.get("convention", "per-step"))
-        model = _model(params["approximator"], dict(params.get("fa", {})), seed)
-        model.fit(*task.forcing_targets())
-        rollout = task.approximator_rollout(model, tuple(params["selector"].split("+")))
-        try:
-            optimum = task.exact_optimum(rollout).cost
-        except ValueError:
-            # a parameter that moves neither the accelerations nor the final positions
-            # (random features of iRFRLS can): the closed form needs a definite quadratic
-            optimum = float("nan")
-    out["optimum"] = optimum
-    return out
+    return session_with_optimum(params, seed)
 
 
-@dataclass
+@dataclass(frozen=True)
+class Session:
+    """One learning session of the grid (a row of :func:`lfdtext.sweep.run_grid`).
+
+    ``fa`` holds the approximator's meta-parameters (e.g. ``{"n_basis": 5}``);
+    ``covar_update`` is ``"decay"`` (with ``decay``) or ``"pibb"`` (eq 24
+    filtered with ``learning_rate``); ``curve`` the cost of the mean before
+    each update and after the last; ``optimum`` the exact optimum of the
+    session's parameterisation (NaN where the selected blocks are not linear).
+    """
+
+    approximator: str
+    fa: dict[str, float]
+    selector: str
+    sigma0: float
+    n_updates: int
+    covar_update: str
+    decay: float | None
+    learning_rate: float | None
+    repeat: int
+    seed: int
+    initial_cost: float
+    final_cost: float
+    curve: np.ndarray
+    optimum: float
+
+    @classmethod
+    def from_row(cls, row: Mapping[str, Any]) -> "Session":
+        """A session from a row of :func:`lfdtext.sweep.run_grid` (its point, seed and result)."""
+        opt = row.get("decay"), row.get("learning_rate")
+        fa = {str(k): v if isinstance(v, int) else float(v) for k, v in row["fa"].items()}
+        return cls(str(row["approximator"]), fa,
+                   str(row["selector"]), float(row["sigma0"]), int(row["n_updates"]),
+                   str(row["covar_update"]), None if opt[0] is None else float(opt[0]),
+                   None if opt[1] is None else float(opt[1]), int(row["repeat"]),
+                   int(row["seed"]), float(row["initial_cost"]), float(row["final_cost"]),
+                   np.asarray(row["curve"], dtype=float), float(row["optimum"]))
+
+    def point(self) -> dict[str, Any]:
+        """The grid point of the session (the arguments of :func:`session`)."""
+        return dict(approximator=self.approximator, fa=dict(self.fa), selector=self.selector,
+                    sigma0=self.sigma0, n_updates=self.n_updates,
+                    covar_update=self.covar_update, decay=self.decay,
+                    learning_rate=self.learning_rate, repeat=self.repeat)
+
+
+@dataclass(frozen=True)
+class Setting:
+    """A grid setting: its sessions (the repeats) and their averages (:func:`summary`)."""
+
+    approximator: str
+    fa: str
+    selector: str
+    covar: str
+    sigma0: float
+    initial: float
+    mean: float
+    std: float
+    best: float
+    optimum: float
+    sessions: tuple[Session, ...]
+
+    @property
+    def n(self) -> int:
+        return len(self.sessions)
+
+
+@dataclass(frozen=True)
+class SizeBest:
+    """Per approximator and size ``D``: the best setting of each covariance update."""
+
+    approximator: str
+    D: int
+    best: dict[str, Setting]
+    optimum: float
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """A selected setting re-run on fresh seeds (:func:`held_out`)."""
+
+    setting: Setting
+    sessions: tuple[Session, ...]
+
+    @property
+    def final_costs(self) -> np.ndarray:
+        """Final cost of each fresh-seed session, shape (repeats,)."""
+        return np.array([s.final_cost for s in self.sessions])
+
+    @property
+    def interval(self) -> Interval:
+        """Mean final cost with its 95 % interval over the fresh seeds."""
+        return mean_interval(self.final_costs)
+
+
+@dataclass(frozen=True)
+class CollapseRun:
+    """Seeds of one arm of the collapse experiment (LWR, five bases, offsets).
+
+    ``exploration`` and ``costs`` of shape (n_seeds, U + 1), the final
+    ``final_mean`` (n_seeds, P) and ``final_covariance`` (n_seeds, P, P).
+    """
+
+    exploration: np.ndarray
+    costs: np.ndarray
+    final_mean: np.ndarray
+    final_covariance: np.ndarray
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """Exact optimum of the via-point cost over one parameterisation, both conventions."""
+
+    approximator: str
+    n_basis: int
+    selector: str
+    per_step: float
+    literal: float
+
+
+@dataclass(frozen=True)
+class TreeSplit:
+    """A decision node (test ``feature <= threshold``, true to the left) of a tree."""
+
+    depth: int
+    feature: str
+    threshold: float
+    n: int
+    good_left: float
+    good_right: float
+
+
+@dataclass(frozen=True)
+class Tree:
+    """An entropy decision tree of one approximator's sessions (:func:`decision_trees`)."""
+
+    tree: Any        # a fitted sklearn.tree.DecisionTreeClassifier (an optional dependency)
+    features: tuple[str, ...]
+    X: np.ndarray
+    y: np.ndarray
+    text: str
+
+
+@dataclass(frozen=True)
 class PIBBData:
     """What :func:`compute` returns.
 
     Attributes
     ----------
-    settings : dict
+    settings : dict of str
         ``SETTINGS[scale]``.
-    pibb_2d : PIBBHistory
-        PI^BB (eq 24 as printed) on ``||theta||`` in two dimensions.
-    demo, optimal : ndarray of shape (T, 2)
+    pibb_2d : PIBBHistory or None
+        PIᴮᴮ (eq 24 as printed) on ``||theta||`` in two dimensions.
+    t, demo, optimal : ndarray of shape (T,), (T, 2), (T, 2)
         The demonstration's DMP rollout and the exact optimum's (LWR, 10 bases,
         offsets and slopes, per-step convention).
-    t : ndarray of shape (T,)
     demo_cost, optimal_cost : dict of str to float
         Their costs under ``"per-step"`` and ``"literal"``.
-    optima : list of dict
+    optima : tuple of Optimum
         Exact optimum per (approximator, D, selector) of the default grid's
-        deterministic approximators, under both conventions.
-    collapse : dict
-        ``(arm, sigma0) -> {"exploration": (n_seeds, U + 1),
-        "costs": (n_seeds, U + 1), "final_mean": (n_seeds, P),
-        "final_covariance": (n_seeds, P, P)}`` for LWR with 5 bases, offsets; ``arm`` is
-        ``"pibb"`` (eq 24 as printed), ``"decay"`` or ``"pibb-filtered"``
-        (eq 24 with the scale's ``learning_rate``).
+        deterministic approximators.
+    collapse : dict of (str, float) to CollapseRun
+        ``(arm, sigma0)``, ``arm`` one of ``"pibb"`` (eq 24 as printed),
+        ``"decay"`` and ``"pibb-filtered"`` (eq 24 with the scale's ``learning_rate``).
     reference : dict of str to ndarray (n_seeds, 2)
         :func:`lfdtext.viapoint.reference_demo_costs` for "decay" and "fixed".
-    rows : list of dict
-        One row per session of the grid (:func:`lfdtext.sweep.run_grid`).
+    rows : tuple of Session
+        The grid's sessions (grid seed 0), on which the settings are selected.
+    held_out : tuple of HeldOut
+        The selected settings re-run on fresh seeds (:func:`held_out`).
     grid_seconds : float
         Wall time of the grid.
     """
 
-    settings: dict
-    pibb_2d: Any = None
-    t: np.ndarray | None = None
-    demo: np.ndarray | None = None
-    optimal: np.ndarray | None = None
-    demo_cost: dict = field(default_factory=dict)
-    optimal_cost: dict = field(default_factory=dict)
-    optima: list = field(default_factory=list)
-    collapse: dict = field(default_factory=dict)
-    reference: dict = field(default_factory=dict)
-    rows: list = field(default_factory=list)
+    settings: dict[str, Any]
+    pibb_2d: PIBBHistory | None = None
+    t: np.ndarray = field(default_factory=lambda: np.empty(0))
+    demo: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    optimal: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    demo_cost: dict[str, float] = field(default_factory=dict)
+    optimal_cost: dict[str, float] = field(default_factory=dict)
+    optima: tuple[Optimum, ...] = ()
+    collapse: dict[tuple[str, float], CollapseRun] = field(default_factory=dict)
+    reference: dict[str, np.ndarray] = field(default_factory=dict)
+    rows: tuple[Session, ...] = ()
+    held_out: tuple[HeldOut, ...] = ()
     grid_seconds: float = 0.0
 
 
-@register("pibb", "PI^BB on the via-point task: Table 2 grid, Table 3 twin, learning curves")
+@register("pibb", "PIᴮᴮ on the via-point task: Table 2 grid, Table 3 twin, learning curves")
 def run(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
         dask_address: str | None = None, cache_dir: Any = None) -> Result:
     """Run the chapter's experiment.
@@ -278,7 +410,8 @@ def run(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
     ----------
     scale : {"default", "full"}
         ``"default"``: a reduced grid (LWR and RBFN, a few sizes, both
-        covariance updates, 3 repeats; about half a minute). ``"full"``: the
+        covariance updates, 2 repeats) and the re-runs of its selected
+        settings on 10 fresh seeds (about a minute on one core). ``"full"``: the
         paper's grid of Table 2 for all five approximators, with three larger
         initial explorations added and the filtered eq 24 (32,160 sessions of
         1000 updates, about 1.8 s each on one core: see
@@ -292,10 +425,11 @@ def run(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
     Returns
     -------
     Result
-        Tables ``reference``, ``optima``, ``collapse``, ``grid`` and ``best``;
-        figures ``pibb_2d``, ``viapoint``, ``collapse``, ``learning_curves`` and
-        ``sensitivity``;
-        ``data`` is the :class:`PIBBData` of :func:`compute`.
+        Tables ``reference``, ``optima``, ``collapse``, ``grid``, ``best``,
+        ``by_size`` and (with scikit-learn) ``trees``; figures ``pibb_2d``,
+        ``viapoint``, ``collapse``, ``learning_curves``, ``sensitivity`` and
+        (with scikit-learn) ``trees``; ``data`` is the :class:`PIBBData` of
+        :func:`compute`.
     """
     data = compute(scale, progress, n_jobs=n_jobs, dask_address=dask_address,
                    cache_dir=cache_dir)
@@ -334,7 +468,7 @@ def via_share(data: "PIBBData", arm: str, sigma0: float = 1.0, n_samples: int = 
     d = data.collapse[(arm, float(sigma0))]
     rng = np.random.default_rng(seed)
     out = []
-    for mean, cov in zip(d["final_mean"], d["final_covariance"]):
+    for mean, cov in zip(d.final_mean, d.final_covariance):
         lam, V = np.linalg.eigh(cov)
         L = V * np.sqrt(np.clip(lam, 0.0, None))
         thetas = np.vstack([mean[None], mean + rng.standard_normal((n_samples, mean.size)) @ L.T])
@@ -346,48 +480,42 @@ def via_share(data: "PIBBData", arm: str, sigma0: float = 1.0, n_samples: int = 
     return np.array(out)
 
 
-def _lwr_rollout(task: ViapointTask, n_basis: int, selector: tuple[str, ...]):
+def _lwr_rollout(task: ViapointTask, n_basis: int, selector: tuple[str, ...]
+                 ) -> tuple[LWR, AffineRollout]:
     model = LWR(n_basis=n_basis).fit(*task.forcing_targets())
     return model, task.approximator_rollout(model, selector)
 
 
-def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
-            dask_address: str | None = None, cache_dir: Any = None) -> PIBBData:
-    """The runs behind the chapter's tables and figures (see :class:`PIBBData`)."""
-    cfg = SETTINGS[check_scale(scale)]
-    data = PIBBData(settings=dict(cfg))
-
-    # 1. Fig. 3: PI^BB on ||theta|| in 2-D, eq 24 as printed
-    c2 = cfg["pibb_2d"]
-    data.pibb_2d = PIBB(covar_update="printed", random_state=0).optimize(
-        lambda th: np.linalg.norm(th, axis=1), np.asarray(c2["theta0"]), c2["sigma0"],
-        c2["n_updates"])
-
-    # 2. Fig. 4: the demonstration against the exact optimum, both conventions
-    tasks = {c: ViapointTask(c) for c in ("per-step", "literal")}
-    task = tasks["per-step"]
+def _demo_and_optimum(task: ViapointTask, tasks: dict[str, ViapointTask]
+                      ) -> tuple[np.ndarray, np.ndarray, dict[str, float], dict[str, float]]:
+    """Fig. 4: the demonstration's rollout and the exact optimum's, and their costs."""
     model, lin = _lwr_rollout(task, 10, ("offsets", "slopes"))
     opt = task.exact_optimum(lin)
     theta_demo = model.parameter_vector(("offsets", "slopes"))
     Yd, Ad = lin(theta_demo[None])
-    Yo, Ao = lin(opt.theta[None])
-    data.t, data.demo, data.optimal = task.t, Yd[0], Yo[0]
-    for c, tk in tasks.items():
-        data.demo_cost[c] = float(tk.cost(Yd, Ad)[0])
-        data.optimal_cost[c] = float(tk.exact_optimum(lin).cost)
+    Yo, _ = lin(opt.theta[None])
+    demo_cost = {c: float(tk.cost(Yd, Ad)[0]) for c, tk in tasks.items()}
+    optimal_cost = {c: float(tk.exact_optimum(lin).cost) for c, tk in tasks.items()}
+    return Yd[0], Yo[0], demo_cost, optimal_cost
 
-    # the exact optima of the deterministic approximators of the default grid
-    x, F = task.forcing_targets()
+
+def _optima(tasks: dict[str, ViapointTask]) -> tuple[Optimum, ...]:
+    """The exact optima of the deterministic approximators of the default grid."""
+    x, F = tasks["per-step"].forcing_targets()
+    out = []
     for D in SETTINGS["default"]["approximators"]["LWR"][0]["n_basis"]:
         for name, sel in (("LWR", ("offsets",)), ("LWR", ("offsets", "slopes")),
                           ("RBFN", ("offsets",))):
             m = (LWR if name == "LWR" else RBFN)(n_basis=D).fit(x, F)
-            row = {"approximator": name, "n_basis": D, "selector": "+".join(sel)}
-            for c, tk in tasks.items():
-                row[c] = float(tk.exact_optimum(tk.approximator_rollout(m, sel)).cost)
-            data.optima.append(row)
+            cost = {c: float(tk.exact_optimum(tk.approximator_rollout(m, sel)).cost)
+                    for c, tk in tasks.items()}
+            out.append(Optimum(name, int(D), "+".join(sel), cost["per-step"], cost["literal"]))
+    return tuple(out)
 
-    # 3. the exploration collapse of eq 24 against a decay
+
+def _collapse(cfg: Mapping[str, Any], task: ViapointTask
+              ) -> dict[tuple[str, float], CollapseRun]:
+    """The exploration collapse of eq 24 against a decay and the filtered eq 24."""
     cc = cfg["collapse"]
     m5, lin5 = _lwr_rollout(task, cc["n_basis"], (cc["selector"],))
     theta0 = m5.parameter_vector((cc["selector"],))
@@ -395,120 +523,182 @@ def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
     def cost5(th: np.ndarray) -> np.ndarray:
         return task.cost(*lin5(th))
 
+    out = {}
     for arm in ("pibb", "decay", "pibb-filtered"):
         covar = {"pibb": "printed", "pibb-filtered": "pibb"}.get(arm, arm)
         for s0 in cc["sigma0"]:
-            expl, costs, means, covs = [], [], [], []
-            for seed in range(cc["n_seeds"]):
-                search = PIBB(covar_update=covar, decay=cfg["decay"] if covar == "decay" else None,
-                              learning_rate=cfg["learning_rate"] if arm == "pibb-filtered"
-                              else None, random_state=seed)
-                h = search.optimize(cost5, theta0, float(s0), cc["n_updates"])
-                expl.append(h.exploration)
-                costs.append(h.mean_costs)
-                means.append(h.means[-1])
-                covs.append(h.covariances[-1])
-            data.collapse[(arm, float(s0))] = {"exploration": np.array(expl),
-                                               "costs": np.array(costs),
-                                               "final_mean": np.array(means),
-                                               "final_covariance": np.array(covs)}
+            hs = [PIBB(covar_update=covar, decay=cfg["decay"] if covar == "decay" else None,
+                       learning_rate=cfg["learning_rate"] if arm == "pibb-filtered" else None,
+                       random_state=seed).optimize(cost5, theta0, float(s0), cc["n_updates"])
+                  for seed in range(cc["n_seeds"])]
+            out[(arm, float(s0))] = CollapseRun(
+                np.array([h.exploration for h in hs]), np.array([h.mean_costs for h in hs]),
+                np.array([h.means[-1] for h in hs]), np.array([h.covariances[-1] for h in hs]))
+    return out
 
-    # 4. the reference implementation's own demo
+
+def _selected(rows: Sequence[Session], by_size: Sequence[str] = ("LWR",)) -> list[Setting]:
+    """The settings :func:`held_out` re-runs, selected on the grid's sessions: the best of
+    each approximator and, for the approximators ``by_size``, of each size and update."""
+    chosen: dict[tuple[str, str, str, str, float], Setting] = {}
+    picks = [st for e in best_by_size(rows) if e.approximator in by_size
+             for st in e.best.values()]
+    for st in [*picks, *best_settings(rows).values()]:
+        chosen.setdefault(_setting_key(st), st)
+    return list(chosen.values())
+
+
+def _setting_key(st: Setting) -> tuple[str, str, str, str, float]:
+    return (st.approximator, st.fa, st.selector, st.covar, st.sigma0)
+
+
+def _fixed_seed_session(params: dict[str, Any], seed: int) -> dict[str, Any]:
+    """:func:`session` with the seed ``params["fixed_seed"]`` (common to every setting)."""
+    point = {k: v for k, v in params.items() if k != "fixed_seed"}
+    return session(point, int(params["fixed_seed"]))
+
+
+def _held_out(cfg: Mapping[str, Any], rows: Sequence[Session], **grid_kw: Any
+              ) -> tuple[HeldOut, ...]:
+    """Re-run each selected setting on the fresh seeds ``held_out["first_seed"] + r``,
+    ``r < held_out["repeats"]``: the same seeds for every setting (paired draws), none of
+    them a seed of the grid's sessions (which :func:`lfdtext.sweep.session_seed` derives)."""
+    ho = cfg["held_out"]
+    chosen = _selected(rows, ho.get("by_size", ()))
+    seeds = [ho["first_seed"] + r for r in range(ho["repeats"])]
+    if {r.seed for r in rows} & set(seeds):
+        raise ValueError("held_out: a fresh seed is also a seed of the grid's sessions")
+    points = [{**st.sessions[0].point(), "repeat": r, "fixed_seed": sd}
+              for st in chosen for r, sd in enumerate(seeds)]
+    out = [Session.from_row({**r, "seed": r["fixed_seed"]})
+           for r in run_grid(_fixed_seed_session, points, desc="pibb held-out re-runs",
+                             **grid_kw)]
+    n = ho["repeats"]
+    return tuple(HeldOut(st, tuple(out[i * n:(i + 1) * n])) for i, st in enumerate(chosen))
+
+
+def held_out(data: PIBBData, setting: Setting) -> HeldOut:
+    """The fresh-seed re-run of a selected ``setting`` (one of ``data.held_out``)."""
+    key = _setting_key(setting)
+    for h in data.held_out:
+        if _setting_key(h.setting) == key:
+            return h
+    raise ValueError(f"setting: {key} was not selected, so it has no held-out re-run")
+
+
+def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
+            dask_address: str | None = None, cache_dir: Any = None) -> PIBBData:
+    """The runs behind the chapter's tables and figures (see :class:`PIBBData`)."""
+    cfg = SETTINGS[check_scale(scale)]
+    # Fig. 3: PIᴮᴮ on ||theta|| in 2-D, eq 24 as printed
+    c2 = cfg["pibb_2d"]
+    pibb_2d = PIBB(covar_update="printed", random_state=0).optimize(
+        lambda th: np.linalg.norm(th, axis=1), np.asarray(c2["theta0"]), c2["sigma0"],
+        c2["n_updates"])
+    tasks = {c: ViapointTask(c) for c in ("per-step", "literal")}
+    task = tasks["per-step"]
+    demo, optimal, demo_cost, optimal_cost = _demo_and_optimum(task, tasks)
+    collapse = _collapse(cfg, task)
     n_ref = cfg["reference_seeds"]
-    data.reference = {c: reference_demo_costs(c, n_ref) for c in ("decay", "fixed")}
-
-    # 5. the grid
+    reference = {c: reference_demo_costs(c, n_ref) for c in ("decay", "fixed")}
+    grid_kw = dict(n_jobs=n_jobs, dask_address=dask_address, cache_dir=cache_dir,
+                   progress=progress)
     t0 = time.perf_counter()
-    data.rows = run_grid(session, grid(scale), n_jobs=n_jobs, dask_address=dask_address,
-                         cache_dir=cache_dir, progress=progress, desc="pibb sessions")
-    data.grid_seconds = time.perf_counter() - t0
-    for r in data.rows:
-        if np.isfinite(r["optimum"]):
-            check_not_below_optimum(r["curve"], r["optimum"])
-    return data
+    rows = tuple(Session.from_row(r) for r in run_grid(session, grid(scale),
+                                                       desc="pibb sessions", **grid_kw))
+    grid_seconds = time.perf_counter() - t0
+    held = _held_out(cfg, rows, **grid_kw)
+    for r in [*rows, *(s for h in held for s in h.sessions)]:
+        if np.isfinite(r.optimum):
+            check_not_below_optimum(r.curve, r.optimum)
+    return PIBBData(settings=dict(cfg), pibb_2d=pibb_2d, t=task.t, demo=demo,
+                    optimal=optimal, demo_cost=demo_cost, optimal_cost=optimal_cost,
+                    optima=_optima(tasks), collapse=collapse, reference=reference,
+                    rows=rows, held_out=held, grid_seconds=grid_seconds)
 
 
 # ----------------------------------------------------------------- tables
-def _fa_text(fa: dict[str, Any]) -> str:
+def _fa_text(fa: Mapping[str, float]) -> str:
     short = {"n_basis": "D", "n_components": "D", "n_features": "D", "w_gen": "w_gen",
              "init_D": "init_D", "gamma": "gamma", "regularization": "lambda"}
     return ", ".join(f"{short.get(k, k)}={v:g}" for k, v in fa.items())
 
 
-def _covar_text(r: dict[str, Any]) -> str:
-    """The covariance update of a session row, e.g. "decay 0.99" or "eq 24, lr 0.05"."""
-    c = r.get("covar_update", "pibb")
-    if c == "decay":
-        return f"decay {r.get('decay'):g}"
-    if c == "printed":
+def _covar_text(r: Session) -> str:
+    """The covariance update of a session, e.g. "decay 0.99" or "eq 24, lr 0.05"."""
+    if r.covar_update == "decay":
+        return f"decay {r.decay:g}"
+    if r.covar_update == "printed":
         return "eq 24"
-    if c == "pibb":
-        lr = r.get("learning_rate")
-        return "eq 24, lr 0.1" if lr is None else f"eq 24, lr {lr:g}"
-    return str(c)
+    if r.covar_update == "pibb":
+        return "eq 24, lr 0.1" if r.learning_rate is None else f"eq 24, lr {r.learning_rate:g}"
+    return r.covar_update
 
 
-def summary(data: PIBBData) -> list[dict[str, Any]]:
-    """The sessions averaged over repeats: one dict per grid setting, in grid order."""
-    groups: dict[tuple, list[dict]] = {}
-    for r in data.rows:
-        key = (r["approximator"], _fa_text(r["fa"]), r["selector"], _covar_text(r), r["sigma0"])
+def _sessions(data: PIBBData | Sequence[Session]) -> Sequence[Session]:
+    return data.rows if isinstance(data, PIBBData) else data
+
+
+def summary(data: PIBBData | Sequence[Session]) -> tuple[Setting, ...]:
+    """The sessions averaged over repeats: one :class:`Setting` per grid setting, in grid order."""
+    groups: dict[tuple[str, str, str, str, float], list[Session]] = {}
+    for r in _sessions(data):
+        key = (r.approximator, _fa_text(r.fa), r.selector, _covar_text(r), r.sigma0)
         groups.setdefault(key, []).append(r)
     out = []
     for (name, fa, sel, covar, s0), rs in groups.items():
-        final = np.array([r["final_cost"] for r in rs])
-        opt = np.array([r["optimum"] for r in rs])
-        out.append(dict(approximator=name, fa=fa, selector=sel, covar=covar, sigma0=s0,
-                        initial=float(np.mean([r["initial_cost"] for r in rs])),
-                        mean=float(final.mean()), std=float(final.std()),
-                        best=float(final.min()),
-                        optimum=float(opt.mean()) if np.all(np.isfinite(opt)) else float("nan"),
-                        n=len(rs)))
-    return out
+        final = np.array([r.final_cost for r in rs])
+        opt = np.array([r.optimum for r in rs])
+        out.append(Setting(name, fa, sel, covar, s0,
+                           initial=float(np.mean([r.initial_cost for r in rs])),
+                           mean=float(final.mean()), std=float(final.std()),
+                           best=float(final.min()),
+                           optimum=float(opt.mean()) if np.all(np.isfinite(opt))
+                           else float("nan"), sessions=tuple(rs)))
+    return tuple(out)
 
 
-def best_settings(data: PIBBData) -> dict[str, dict[str, Any]]:
+def best_settings(data: PIBBData | Sequence[Session]) -> dict[str, Setting]:
     """Per approximator, the grid setting of lowest mean final cost over its repeats."""
-    best: dict[str, dict[str, Any]] = {}
+    best: dict[str, Setting] = {}
     for s in summary(data):
-        if s["approximator"] not in best or s["mean"] < best[s["approximator"]]["mean"]:
-            best[s["approximator"]] = s
+        if s.approximator not in best or s.mean < best[s.approximator].mean:
+            best[s.approximator] = s
     return best
 
 
-def best_by_size(data: PIBBData) -> list[dict[str, Any]]:
-    """Per approximator and size ``D``: the best mean final cost of each covariance update.
+def best_by_size(data: PIBBData | Sequence[Session]) -> tuple[SizeBest, ...]:
+    """Per approximator and size ``D``: the best setting of each covariance update.
 
-    One dict per (approximator, ``D``) with ``approximator``, ``D``,
-    ``best`` (covariance-update text -> lowest mean final cost over the
-    selectors and ``Sigma0`` of that size) and ``optimum`` (the lowest exact
-    optimum over the selectors of that size; NaN if none is linear).
+    One :class:`SizeBest` per (approximator, ``D``): ``best`` maps the
+    covariance-update text to the setting of lowest mean final cost over the
+    selectors and ``Sigma0`` of that size, ``optimum`` is the lowest exact
+    optimum over the selectors of that size (NaN if none is linear).
     """
-    out: dict[tuple, dict[str, Any]] = {}
+    best: dict[tuple[str, int], dict[str, Setting]] = {}
+    optimum: dict[tuple[str, int], float] = {}
     for s in summary(data):
-        fa = s["fa"]
-        if not fa.startswith("D=") or "," in fa:
+        if not s.fa.startswith("D=") or "," in s.fa:
             continue
-        key = (s["approximator"], int(float(fa[2:])))
-        e = out.setdefault(key, {"approximator": key[0], "D": key[1], "best": {},
-                                 "optimum": float("nan")})
-        e["best"][s["covar"]] = min(e["best"].get(s["covar"], np.inf), s["mean"])
-        if np.isfinite(s["optimum"]):
-            e["optimum"] = float(np.fmin(e["optimum"], s["optimum"]))
-    return list(out.values())
+        key = (s.approximator, int(float(s.fa[2:])))
+        e = best.setdefault(key, {})
+        if s.covar not in e or s.mean < e[s.covar].mean:
+            e[s.covar] = s
+        optimum[key] = float(np.fmin(optimum.get(key, np.nan), s.optimum))
+    return tuple(SizeBest(k[0], k[1], e, optimum[k]) for k, e in best.items())
 
 
-def top_sessions(data: PIBBData) -> dict[str, list[dict[str, Any]]]:
+def top_sessions(data: PIBBData, fraction: float | None = None) -> dict[str, list[Session]]:
     """Per approximator, the best ``top_fraction`` of its sessions by final cost (at least one)."""
-    frac = data.settings["top_fraction"]
-    by: dict[str, list[dict]] = {}
+    frac = data.settings["top_fraction"] if fraction is None else fraction
+    by: dict[str, list[Session]] = {}
     for r in data.rows:
-        by.setdefault(r["approximator"], []).append(r)
-    return {k: sorted(v, key=lambda r: r["final_cost"])[:max(1, int(round(frac * len(v))))]
+        by.setdefault(r.approximator, []).append(r)
+    return {k: sorted(v, key=lambda r: r.final_cost)[:max(1, int(round(frac * len(v))))]
             for k, v in by.items()}
 
 
-def sensitivity(data: PIBBData) -> dict[str, np.ndarray]:
+def sensitivity(data: PIBBData | Sequence[Session]) -> dict[str, np.ndarray]:
     """Per approximator, the average mean final cost of its ``N`` best settings, ``N = 1 ...``.
 
     The paper's Fig. 7: the faster it grows, the more the result depends on
@@ -516,7 +706,7 @@ def sensitivity(data: PIBBData) -> dict[str, np.ndarray]:
     """
     by: dict[str, list[float]] = {}
     for s in summary(data):
-        by.setdefault(s["approximator"], []).append(s["mean"])
+        by.setdefault(s.approximator, []).append(s.mean)
     out = {}
     for name, means in by.items():
         m = np.sort(np.asarray(means))
@@ -528,8 +718,8 @@ def sensitivity(data: PIBBData) -> dict[str, np.ndarray]:
 _BLOCKS = ("offsets", "slopes", "positions", "shapes", "priors")
 
 
-def tree_features(rows: list[dict[str, Any]]) -> tuple[list[str], np.ndarray]:
-    """The experiment parameters of session rows as a feature matrix (the paper's Table 2).
+def tree_features(rows: Sequence[Session]) -> tuple[tuple[str, ...], np.ndarray]:
+    """The experiment parameters of sessions as a feature matrix (the paper's Table 2).
 
     Columns, kept only where they vary among ``rows``: the approximator's
     meta-parameters (``D`` for the number of bases, ``w_gen``, ``init_D``,
@@ -539,24 +729,24 @@ def tree_features(rows: list[dict[str, Any]]) -> tuple[list[str], np.ndarray]:
 
     Returns
     -------
-    names : list of str
+    names : tuple of str
     X : ndarray of shape (len(rows), len(names))
     """
     short = {"n_basis": "D", "n_components": "D", "n_features": "D", "regularization": "lambda"}
     cols: dict[str, list[float]] = {}
-    fa_keys = sorted({k for r in rows for k in r["fa"]})
+    fa_keys = sorted({k for r in rows for k in r.fa})
     for k in fa_keys:
-        cols[short.get(k, k)] = [float(r["fa"].get(k, np.nan)) for r in rows]
+        cols[short.get(k, k)] = [float(r.fa.get(k, np.nan)) for r in rows]
     for b in _BLOCKS:
-        cols[b] = [float(b in r["selector"].split("+")) for r in rows]
-    cols["log10 Sigma0"] = [float(np.log10(r["sigma0"])) for r in rows]
-    cols["eq 24 (filtered)"] = [float(r.get("covar_update") == "pibb") for r in rows]
-    names = [k for k, v in cols.items() if len(set(v)) > 1]
+        cols[b] = [float(b in r.selector.split("+")) for r in rows]
+    cols["log10 Sigma0"] = [float(np.log10(r.sigma0)) for r in rows]
+    cols["eq 24 (filtered)"] = [float(r.covar_update == "pibb") for r in rows]
+    names = tuple(k for k, v in cols.items() if len(set(v)) > 1)
     X = np.array([cols[k] for k in names], dtype=float).T.reshape(len(rows), len(names))
     return names, X
 
 
-def decision_trees(data: PIBBData, max_depth: int = 4) -> dict[str, dict[str, Any]]:
+def decision_trees(data: PIBBData, max_depth: int = 4) -> dict[str, Tree]:
     """Per approximator, an entropy decision tree from the meta-parameters to "best 10 %" (Fig. 6).
 
     The paper grows C4.5 trees (gain ratio, pruned, truncated at four levels)
@@ -575,17 +765,15 @@ def decision_trees(data: PIBBData, max_depth: int = 4) -> dict[str, dict[str, An
 
     Returns
     -------
-    dict of str to dict
-        ``{"tree": DecisionTreeClassifier, "features": names, "X", "y", "text":
-        the rules as text}`` per approximator with at least one session in
-        each class.
+    dict of str to Tree
+        Per approximator with at least one session in each class.
     """
     from sklearn.tree import DecisionTreeClassifier, export_text   # optional: C4.5 stand-in
 
     top = {k: {id(r) for r in v} for k, v in top_sessions(data).items()}
-    by: dict[str, list[dict]] = {}
+    by: dict[str, list[Session]] = {}
     for r in data.rows:
-        by.setdefault(r["approximator"], []).append(r)
+        by.setdefault(r.approximator, []).append(r)
     out = {}
     for name, rows in by.items():
         y = np.array([id(r) in top[name] for r in rows], dtype=int)
@@ -594,12 +782,12 @@ def decision_trees(data: PIBBData, max_depth: int = 4) -> dict[str, dict[str, An
         names, X = tree_features(rows)
         tree = DecisionTreeClassifier(criterion="entropy", max_depth=max_depth,
                                       random_state=0).fit(X, y)
-        out[name] = {"tree": tree, "features": names, "X": X, "y": y,
-                     "text": export_text(tree, feature_names=names, decimals=3)}
+        out[name] = Tree(tree, names, X, y,
+                         export_text(tree, feature_names=list(names), decimals=3))
     return out
 
 
-def tree_splits(entry: dict[str, Any]) -> list[dict[str, Any]]:
+def tree_splits(entry: Tree) -> tuple[TreeSplit, ...]:
     """The decision nodes of a tree of :func:`decision_trees`, in preorder.
 
     Each node: ``depth``, ``feature``, ``threshold`` (the test is
@@ -607,30 +795,29 @@ def tree_splits(entry: dict[str, Any]) -> list[dict[str, Any]]:
     it) and ``good_left`` / ``good_right``: the fraction of best-10 %
     sessions on either side.
     """
-    t = entry["tree"].tree_
-    names = entry["features"]
+    t = entry.tree.tree_
+    names = entry.features
 
     def good(node: int) -> float:
         v = t.value[node][0]
         return float(v[1] / v.sum())
 
-    out = []
+    out: list[TreeSplit] = []
 
     def walk(node: int, depth: int) -> None:
         left, right = t.children_left[node], t.children_right[node]
         if left == right:
             return
-        out.append({"depth": depth, "feature": names[t.feature[node]],
-                    "threshold": float(t.threshold[node]), "n": int(t.n_node_samples[node]),
-                    "good_left": good(left), "good_right": good(right)})
+        out.append(TreeSplit(depth, names[t.feature[node]], float(t.threshold[node]),
+                             int(t.n_node_samples[node]), good(left), good(right)))
         walk(left, depth + 1)
         walk(right, depth + 1)
 
     walk(0, 0)
-    return out
+    return tuple(out)
 
 
-def _trees_or_none(data: PIBBData) -> dict[str, dict[str, Any]] | None:
+def _trees_or_none(data: PIBBData) -> dict[str, Tree] | None:
     try:
         return decision_trees(data)
     except ImportError:
@@ -639,88 +826,139 @@ def _trees_or_none(data: PIBBData) -> dict[str, dict[str, Any]] | None:
         return None
 
 
-def _tree_table(trees: dict[str, dict[str, Any]]) -> Table:
-    rows = []
+_TREE_LABELS = {"log10 Sigma0": r"$\log_{10}\Sigma_0$", "eq 24 (filtered)": "filtered eq. 24"}
+
+
+def _tree_test(sp: TreeSplit) -> str:
+    """A decision node's test in words, e.g. "D <= 6.5" or "filtered eq. 24: no"."""
+    if sp.feature in _BLOCKS or sp.feature == "eq 24 (filtered)":
+        return f"{_TREE_LABELS.get(sp.feature, sp.feature)}: no"
+    return f"{_TREE_LABELS.get(sp.feature, sp.feature)} <= {sp.threshold:.3g}"
+
+
+def _tree_table(trees: dict[str, Tree]) -> Table:
+    rows: list[Sequence[Any]] = []
     for name, entry in trees.items():
         for sp in tree_splits(entry):
-            rows.append([name, sp["depth"], f"{sp['feature']} <= {sp['threshold']:.3g}", sp["n"],
-                         sp["good_left"], sp["good_right"]])
+            rows.append([name, sp.depth, _tree_test(sp), sp.n, sp.good_left, sp.good_right])
     return Table(["approximator", "depth", "test (true: left)", "sessions",
-                  "best 10 % if true", "best 10 % if false"], rows,
+                  "best 10 % if true", "best 10 % if false"], rows, name="tbl-pibb-trees",
+                 labels={"test (true: left)": "test (true: left branch)"},
                  caption="The decision nodes of the entropy trees (scikit-learn's CART standing "
-                         "in for C4.5), depth at most 4: the share of best-10 % sessions on "
-                         "either side of each test")
+                         "in for C4.5, at most four levels), in preorder: the share of the "
+                         "best 10 % of the sessions on either side of each test")
+
+
+_SIGMA = {"sigma0": "$\\Sigma_0$"}
+
+
+def _reference_table(data: PIBBData) -> Table:
+    rows: list[Sequence[Any]] = []
+    for c in ("decay", "fixed"):
+        for impl, costs in (("lfdtext", data.reference[c][:, 0]),
+                            ("dmpbbo", np.array(REFERENCE_COSTS[c]))):
+            iv = mean_interval(costs)
+            rows.append([c, impl, float(np.median(costs)), iv.mean, iv.low, iv.high])
+    return Table(["exploration", "implementation", "median", "mean", "95 % low", "95 % high"],
+                 rows, name="tbl-pibb-reference",
+                 caption=f"The reference implementation's 2-D via-point demo: cost of the mean "
+                         f"after 39 updates over {data.settings['reference_seeds']} seeds of "
+                         f"each implementation (dmpbbo at commit 5f90d3c, measured by "
+                         f"benchmarks/reference/dmpbbo_viapoint.py; the seeds differ)")
+
+
+def _collapse_table(data: PIBBData) -> Table:
+    cfg, cc = data.settings, data.settings["collapse"]
+    rows: list[Sequence[Any]] = []
+    names = {"pibb": "eq 24 as printed", "decay": f"decay {cfg['decay']:g}",
+             "pibb-filtered": f"eq 24, lr {cfg['learning_rate']:g}"}
+    for (arm, s0), d in data.collapse.items():
+        iv = mean_interval(d.costs[:, -1])
+        rows.append([names[arm], s0, float(np.median(d.exploration[:, -1] / d.exploration[:, 0])),
+                     float(np.median(d.costs[:, -1])), iv.mean, iv.low, iv.high])
+    return Table(["covariance update", "sigma0", "exploration at end / start",
+                  "final cost (median)", "final cost (mean)", "95 % low", "95 % high"], rows,
+                 labels=_SIGMA, name="tbl-pibb-collapse",
+                 caption=f"Eq. 24 as printed, a decay of {cfg['decay']} per update and eq. 24 "
+                         f"filtered with a learning rate of {cfg['learning_rate']}: LWR, "
+                         f"D = {cc['n_basis']}, {cc['selector']}, {cc['n_updates']} updates, "
+                         f"{cc['n_seeds']} seeds (exploration: median ratio; cost: of the mean)")
+
+
+def _best_table(data: PIBBData) -> Table:
+    best = best_settings(data)
+    rows: list[Sequence[Any]] = []
+    for name in ("LWR", "LWPR", "GMR", "IRFRLS", "RBFN"):
+        pub = PUBLISHED_BEST.get(name)
+        if name not in best:
+            rows.append([name, "not run at this scale", None, None, None, None, pub])
+            continue
+        b = best[name]
+        iv = held_out(data, b).interval
+        text = f"{b.fa}, {b.selector}, {b.covar}, Σ0 = {b.sigma0:g}"
+        rows.append([name, text, iv.mean, iv.low, iv.high,
+                     None if not np.isfinite(b.optimum) else b.optimum, pub])
+    n = data.settings["held_out"]["repeats"]
+    return Table(["approximator", "selected setting", "held-out mean", "95 % low", "95 % high",
+                  "exact optimum", "paper (Table 3)"], rows, name="tbl-pibb-best",
+                 caption=f"The best setting of each approximator, selected on the grid's "
+                         f"sessions and re-run on {n} fresh seeds (mean final cost), beside "
+                         f"the paper's Table 3 (RBFN has no row there; a dash: not run, or no "
+                         f"exact optimum for a non-linear selector)")
+
+
+def _by_size_table(data: PIBBData) -> Table:
+    rows: list[Sequence[Any]] = []
+    for e in best_by_size(data):
+        if e.approximator not in data.settings["held_out"]["by_size"]:
+            continue
+        for covar, st in e.best.items():
+            iv = held_out(data, st).interval
+            rows.append([e.approximator, e.D, covar, iv.mean, iv.low, iv.high,
+                         None if not np.isfinite(e.optimum) else e.optimum])
+    n = data.settings["held_out"]["repeats"]
+    return Table(["approximator", "D", "covariance update", "held-out mean", "95 % low",
+                  "95 % high", "exact optimum"], rows, name="tbl-pibb-by-size",
+                 caption=f"Per number of bases and covariance update, the best setting (over "
+                         f"the selectors and Σ0, selected on the grid's sessions) re-run on "
+                         f"{n} fresh seeds: mean final cost, beside the lowest exact optimum "
+                         f"of that size")
 
 
 def tables(data: PIBBData) -> dict[str, Table]:
     """Tables ``reference``, ``optima``, ``collapse``, ``grid``, ``best``, ``by_size`` and ``trees``.
 
     ``trees`` (the decision nodes of :func:`decision_trees`) only with
-    scikit-learn installed.
+    scikit-learn installed. Every cell is a number, a name or None.
     """
     cfg = data.settings
-    ref_rows = []
-    for c in ("decay", "fixed"):
-        med = np.median(data.reference[c], axis=0)
-        ref_rows.append([c, float(med[0]), float(med[1]), REFERENCE_MEDIANS[c]])
-    optima_rows = [[o["approximator"], o["n_basis"], o["selector"], o["per-step"], o["literal"]]
-                   for o in data.optima]
-    col_rows = []
-    for (covar, s0), d in data.collapse.items():
-        col_rows.append([covar, s0, float(np.median(d["exploration"][:, 0])),
-                         float(np.median(d["exploration"][:, -1])),
-                         float(np.median(d["costs"][:, 0])), float(np.median(d["costs"][:, -1]))])
-    grid_rows = [[s["approximator"], s["fa"], s["selector"], s["covar"], s["sigma0"], s["initial"],
-                  s["mean"], s["std"], s["optimum"]] for s in summary(data)]
-    best = best_settings(data)
-    best_rows = []
-    for name in ("LWR", "LWPR", "GMR", "IRFRLS", "RBFN"):
-        pub = PUBLISHED_BEST.get(name, "no row")
-        if name in best:
-            b = best[name]
-            best_rows.append([name, b["fa"], b["selector"], b["covar"], b["sigma0"], b["mean"],
-                              b["best"], b["optimum"], pub])
-        else:
-            best_rows.append([name, "not run", "", "", "", "", "", "", pub])
-    cc = cfg["collapse"]
-    size_rows = best_by_size(data)
-    covars = list(dict.fromkeys(c for e in size_rows for c in e["best"]))
-    extra = {"by_size": Table(
-        ["approximator", "D", *covars, "exact optimum"],
-        [[e["approximator"], e["D"], *(e["best"].get(c, float("nan")) for c in covars),
-          e["optimum"]] for e in size_rows],
-        caption="Best mean final cost per number of bases and covariance update (over the "
-                "selectors and Sigma0), beside the lowest exact optimum of that size")}
+    grid_rows: list[Sequence[Any]] = [
+        [s.approximator, s.fa, s.selector, s.covar, s.sigma0, s.mean,
+         s.optimum if np.isfinite(s.optimum) else None] for s in summary(data)]
+    out = {
+        "reference": _reference_table(data),
+        "optima": Table(
+            ["approximator", "D", "selector", "per-step", "literal"],
+            [[o.approximator, o.n_basis, o.selector, o.per_step, o.literal]
+             for o in data.optima], name="tbl-pibb-optima",
+            labels={"per-step": "optimum (per-step)", "literal": "optimum (literal)"},
+            caption="Exact optimum of the via-point cost over each parameterisation, under "
+                    "both conventions of the acceleration term"),
+        "collapse": _collapse_table(data),
+        "grid": Table(
+            ["approximator", "meta-parameters", "selector", "covariance update", "sigma0",
+             "mean final cost", "exact optimum"], grid_rows, labels=_SIGMA,
+            name="tbl-pibb-grid",
+            caption=f"The grid: final cost of the mean after {cfg['n_updates']} updates, "
+                    f"averaged over the {cfg['repeats']} sessions of each setting (a dash: no "
+                    f"exact optimum for a non-linear selector)"),
+        "best": _best_table(data),
+        "by_size": _by_size_table(data),
+    }
     trees = _trees_or_none(data)
     if trees:
-        extra["trees"] = _tree_table(trees)
-    return {**extra,
-        "reference": Table(
-            ["exploration", "lfdtext after 39 updates", "lfdtext after 40 updates",
-             "dmpbbo (measured)"], ref_rows,
-            caption=f"The reference implementation's 2-D via-point demo: median cost of the "
-                    f"mean over {cfg['reference_seeds']} seeds"),
-        "optima": Table(
-            ["approximator", "D", "selector", "optimum (per-step)", "optimum (literal)"],
-            optima_rows,
-            caption="Exact optimum of the via-point cost over each parameterisation"),
-        "collapse": Table(
-            ["covariance update", "Sigma0", "exploration at start", "exploration at end",
-             "cost at start", "cost at end"], col_rows,
-            caption=f"Eq 24 as printed, a decay of {cfg['decay']} per update and eq 24 filtered "
-                    f"with a learning rate of {cfg['learning_rate']}: LWR, "
-                    f"D = {cc['n_basis']}, {cc['selector']}, {cc['n_updates']} updates, "
-                    f"medians of {cc['n_seeds']} seeds"),
-        "grid": Table(
-            ["approximator", "meta-parameters", "selector", "covariance update", "Sigma0",
-             "initial cost", "mean final cost", "std", "exact optimum"], grid_rows,
-            caption=f"Final cost of the mean after {cfg['n_updates']} updates, averaged over "
-                    f"{cfg['repeats']} sessions"),
-        "best": Table(
-            ["approximator", "meta-parameters", "selector", "covariance update", "Sigma0",
-             "mean final cost", "best session", "exact optimum", "paper (Table 3)"], best_rows,
-            caption="Best setting per approximator beside the paper's Table 3"),
-    }
+        out["trees"] = _tree_table(trees)
+    return out
 
 
 # ----------------------------------------------------------------- figures
@@ -738,7 +976,7 @@ def figures(data: PIBBData) -> dict[str, Any]:
     return closed(figs)
 
 
-def _ellipse(ax, mean, cov, **kw) -> None:
+def _ellipse(ax: Axes, mean: np.ndarray, cov: np.ndarray, **kw: Any) -> None:
     a = np.linspace(0, 2 * np.pi, 80)
     lam, V = np.linalg.eigh(cov)
     pts = mean[:, None] + 2.0 * (V * np.sqrt(np.clip(lam, 0, None))) @ np.stack(
@@ -746,12 +984,14 @@ def _ellipse(ax, mean, cov, **kw) -> None:
     ax.plot(pts[0], pts[1], **kw)
 
 
-def plot_pibb_2d(data: PIBBData):
+def plot_pibb_2d(data: PIBBData) -> Figure:
     """One update (samples, weights, distribution before and after) and the iterations."""
     plt = pyplot()
 
     h = data.pibb_2d
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
+    if h is None:
+        raise ValueError("data: no pibb_2d history to plot")
+    fig, axes = plt.subplots(1, 2, figsize=(7.5, 3.7), constrained_layout=True)
     ax = axes[0]
     g = np.linspace(-2, 7, 200)
     GX, GY = np.meshgrid(g, g)
@@ -765,65 +1005,70 @@ def plot_pibb_2d(data: PIBBData):
     ax.plot(*h.means[0], "o", color="C0")
     ax.plot(*h.means[1], "o", color="C3")
     ax.plot(0, 0, "k*", ms=12)
-    ax.set(aspect="equal", xlim=(-2, 7), ylim=(-2, 7), title="one update (2-sigma ellipses)",
+    ax.set(aspect="equal", xlim=(-2, 7), ylim=(-2, 7), title="one update (2σ ellipses)",
            xlabel=r"$\theta_1$", ylabel=r"$\theta_2$")
-    ax.legend(loc="upper left")
+    ax.legend(loc="upper left", fontsize=9)
     ax = axes[1]
     for u in range(0, h.n_updates + 1, 3):
         _ellipse(ax, h.means[u], h.covariances[u], color=plt.cm.plasma(u / h.n_updates), lw=1)
     ax.plot(h.means[:, 0], h.means[:, 1], "k.-", lw=0.8, ms=3)
     ax.plot(0, 0, "k*", ms=12)
     ax.set(aspect="equal", xlim=(-2, 7), ylim=(-2, 7), xlabel=r"$\theta_1$",
-           title=f"{h.n_updates} updates (every third shown)")
+           title=f"{h.n_updates} updates (every third)")
     return fig
 
 
-def plot_viapoint(data: PIBBData):
+def plot_viapoint(data: PIBBData) -> Figure:
     """The demonstration's rollout and the optimal trajectory, with the via point."""
     plt = pyplot()
 
     task = ViapointTask()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(7.5, 3.4), constrained_layout=True)
     ax = axes[0]
-    ax.plot(*data.demo.T, "C0-", label="demonstration (DMP rollout)")
+    ax.plot(*data.demo.T, "C0-", label="demonstration")
     ax.plot(*data.optimal.T, "C3-", label="optimal (exact)")
     ax.plot(*task.viapoint, "kx", ms=10, mew=2, label="via point")
     ax.plot(*task.start, "ko", mfc="none")
     ax.plot(*task.goal, "ko")
     ax.set(aspect="equal", xlabel="$x_1$", ylabel="$x_2$", title="the via-point task")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     ax = axes[1]
     for d in range(2):
-        ax.plot(data.t, data.demo[:, d], f"C{d}--", label=f"$x_{d + 1}$ demonstration")
+        ax.plot(data.t, data.demo[:, d], f"C{d}--", label=f"$x_{d + 1}$ demo")
         ax.plot(data.t, data.optimal[:, d], f"C{d}-", label=f"$x_{d + 1}$ optimal")
     ax.axvline(task.tau, color="0.5", lw=0.8)
     ax.set(xlabel="t (s)", title="against time")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     return fig
 
 
-def plot_collapse(data: PIBBData):
+def plot_collapse(data: PIBBData) -> Figure:
     """Exploration and cost of the mean per update, eq 24 against a decay."""
     plt = pyplot()
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
-    for i, ((covar, s0), d) in enumerate(data.collapse.items()):
-        kw = dict(color=f"C{i}", label=f"{covar}, $\\Sigma_0$ = {s0:g}")
-        axes[0].semilogy(np.median(d["exploration"], axis=0), **kw)
-        axes[1].semilogy(np.median(d["costs"], axis=0), **kw)
+    fig, axes = plt.subplots(1, 2, figsize=(7.5, 3.4), constrained_layout=True)
+    names = {"pibb": "eq. 24", "decay": "decay", "pibb-filtered": "filtered"}
+    shown = sorted({s0 for _, s0 in data.collapse})[-2:]       # the two largest Sigma0
+    for (arm, s0), d in data.collapse.items():
+        if s0 not in shown:
+            continue
+        kw = dict(color=f"C{list(names).index(arm)}", ls="-" if s0 == shown[-1] else "--",
+                  label=f"{names[arm]}, $\\Sigma_0$ = {s0:g}")
+        axes[0].semilogy(np.median(d.exploration, axis=0), **kw)
+        axes[1].semilogy(np.median(d.costs, axis=0), **kw)
     axes[0].set(xlabel="update", ylabel=r"exploration $\sqrt{\mathrm{tr}\,\Sigma / P}$")
     axes[1].set(xlabel="update", ylabel="cost of the mean")
-    axes[1].legend(fontsize=8)
+    axes[1].legend(fontsize=9)
     return fig
 
 
-def plot_learning_curves(data: PIBBData):
+def plot_learning_curves(data: PIBBData) -> Figure:
     """Mean and standard deviation of the best sessions' learning curves (log scale)."""
     plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     for i, (name, rs) in enumerate(top_sessions(data).items()):
-        C = np.array([r["curve"] for r in rs])
+        C = np.array([r.curve for r in rs])
         m, s = C.mean(0), C.std(0)
         u = np.arange(C.shape[1])
         ax.plot(u, m, color=f"C{i}", label=f"{name} ({len(rs)} sessions)")
@@ -834,7 +1079,7 @@ def plot_learning_curves(data: PIBBData):
     return fig
 
 
-def plot_sensitivity(data: PIBBData):
+def plot_sensitivity(data: PIBBData) -> Figure:
     """Average cost of the N best settings against the fraction N / (number of settings)."""
     plt = pyplot()
 
@@ -848,17 +1093,17 @@ def plot_sensitivity(data: PIBBData):
     return fig
 
 
-def plot_decision_trees(data: PIBBData, trees: dict[str, dict[str, Any]] | None = None):
+def plot_decision_trees(data: PIBBData, trees: dict[str, Tree] | None = None) -> Figure:
     """The entropy trees of :func:`decision_trees`, one panel per approximator (Fig. 6's twin)."""
     from sklearn.tree import plot_tree   # optional: C4.5 stand-in
 
     plt = pyplot()
     trees = decision_trees(data) if trees is None else trees
     n = max(1, len(trees))
-    fig, axes = plt.subplots(n, 1, figsize=(13, 5.5 * n), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(16, 7 * n), constrained_layout=True, squeeze=False)
     for ax, (name, entry) in zip(axes[:, 0], trees.items()):
-        plot_tree(entry["tree"], feature_names=entry["features"],
+        plot_tree(entry.tree, feature_names=list(entry.features),
                   class_names=["rest", "best 10 %"], filled=True, impurity=False,
-                  proportion=False, rounded=True, fontsize=7, ax=ax)
-        ax.set_title(f"{name}: {len(entry['y'])} sessions, {int(entry['y'].sum())} in the best 10 %")
+                  proportion=False, rounded=True, fontsize=10, max_depth=3, ax=ax)
+        ax.set_title(f"{name}: {len(entry.y)} sessions, {int(entry.y.sum())} in the best 10 %")
     return fig

@@ -9,7 +9,7 @@ Everything is computed from :mod:`lfdtext.robot` (Pinocchio) and
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from tqdm import tqdm
@@ -18,6 +18,9 @@ from lfdtext.datasets import load_sarcos
 from lfdtext.experiments import Result, Table, check_scale, register
 from lfdtext.robot import iiwa, inverse_dynamics_dataset
 from lfdtext.validation import check_float, check_int, check_random_state
+
+if TYPE_CHECKING:
+    from lfdtext.robot.model import Arm
 
 __all__ = ["SETTINGS", "RigidBodyDynamicsData", "random_states", "agreement", "term_magnitudes",
            "torque_statistics", "compute", "tables", "run"]
@@ -93,7 +96,11 @@ def agreement(arm: Any, mj: Any, q: np.ndarray, v: np.ndarray, a: np.ndarray) ->
         rows.append([f"FK rotation matrix, {label}", float(np.max(np.abs(R_pin - R_mj))),
                      "-", 1.0])
     return Table(["quantity", "max abs difference", "unit", "max abs value"], rows,
-                 caption=f"Pinocchio vs MuJoCo on the same URDF, {n} random states")
+                 labels={"max abs difference": "largest difference",
+                         "max abs value": "largest value compared"},
+                 formats={"max abs difference": ".1e", "max abs value": ".3g"},
+                 caption=f"Pinocchio against MuJoCo on the same URDF, {n} random states",
+                 name="tbl-rbd-agreement")
 
 
 def term_magnitudes(arm: Any, X: np.ndarray) -> Table:
@@ -113,8 +120,12 @@ def term_magnitudes(arm: Any, X: np.ndarray) -> Table:
     }
     rows = [[f"joint {j + 1}", *[float(np.sqrt(np.mean(t[:, j] ** 2))) for t in terms.values()]]
             for j in range(nq)]
+    shown = {"M(q) a": r"$\mathbf M\ddot\theta$", "C(q,v) v": r"$\tau_v$",
+             "g(q)": r"$\tau_g$", "friction": r"$\tau_f$"}
     return Table(["joint", *[f"RMS {k} [N m]" for k in terms]], rows,
-                 caption=f"Size of each term of the dynamics equation over {X.shape[0]} samples")
+                 labels={f"RMS {k} [N m]": f"RMS {v} (N m)" for k, v in shown.items()},
+                 caption=f"Size of each term of the dynamics equation over {X.shape[0]} samples",
+                 name="tbl-rbd-terms")
 
 
 def torque_statistics(Y_rigid: np.ndarray, Y_measured: np.ndarray, Y_sarcos: np.ndarray) -> Table:
@@ -124,10 +135,15 @@ def torque_statistics(Y_rigid: np.ndarray, Y_measured: np.ndarray, Y_sarcos: np.
             for j in range(Y_rigid.shape[1])]
     return Table(["joint", "iiwa rigid-body std [N m]", "iiwa measured std [N m]",
                   "SARCOS std [N m]", "SARCOS max abs [N m]"], rows,
-                 caption="Torque spread per joint: synthetic iiwa data vs the real SARCOS test set")
+                 labels={"iiwa rigid-body std [N m]": "iiwa rigid-body std (N m)",
+                         "iiwa measured std [N m]": "iiwa measured std (N m)",
+                         "SARCOS std [N m]": "SARCOS std (N m)",
+                         "SARCOS max abs [N m]": "SARCOS largest (N m)"},
+                 caption="Torque spread per joint: synthetic iiwa data against the real "
+                         "SARCOS test set", name="tbl-rbd-sarcos")
 
 
-@dataclass
+@dataclass(frozen=True)
 class RigidBodyDynamicsData:
     """What :func:`compute` returns.
 
@@ -152,8 +168,8 @@ class RigidBodyDynamicsData:
         Torques of the SARCOS test set.
     """
 
-    settings: dict
-    arm: Any
+    settings: dict[str, int]
+    arm: "Arm"
     agreement: Table
     q: np.ndarray
     v: np.ndarray

@@ -15,27 +15,50 @@
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, Sequence, TypedDict
 
 import numpy as np
 from tqdm import tqdm
 
-from lfdtext.datasets import POEM_GENERATED, POEM_TAUGHT, hanzi_archive, load_hanzi
+from lfdtext.datasets import POEM_GENERATED, POEM_TAUGHT, hanzi_archive
 from lfdtext.experiments import Result, Table, check_scale, register, use_cjk_font
 from lfdtext.experiments._figures import pyplot
 from lfdtext.writing import (STROKE_TYPES, StrokeLibrary, boundary_errors, character_distance,
                              compose_character, compose_from_parts, learn_from_session,
                              segment_strokes, stroke_distance, synthesize_session)
+from lfdtext.writing.composition import GeneratedCharacter, split_for_writing
 from lfdtext.writing.compound import HOOK
+from lfdtext.writing.playback import TaughtStrokes
+from lfdtext.writing.strokes import stroke_bend
 from lfdtext.writing.teaching import (TeachingSet, choose_teaching_set, learn_teaching_library,
                                       medians_of)
 
-__all__ = ["SETTINGS", "LIBRARY_VARIANTS", "WritingData", "TeachingData", "run", "compute",
-           "compute_teaching", "quality_over_characters", "tables", "figures",
-           "characters_figure", "quality_figure", "worst_figure", "segmentation_accuracy"]
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-SETTINGS = {
+    from lfdtext.writing.demonstrations import TeachingSession
+
+__all__ = ["SETTINGS", "LIBRARY_VARIANTS", "BASELINE", "QUALITY_WRITERS", "WritingData",
+           "TeachingData", "QualityRow", "WorstRow", "run", "compute", "compute_teaching",
+           "quality_over_characters", "corner_skeleton", "skeleton_character", "quality_rows",
+           "tables", "figures", "characters_figure", "quality_figure", "worst_figure",
+           "segmentation_accuracy"]
+
+class WritingSettings(TypedDict):
+    """One scale's settings of the Part IV experiments (:data:`SETTINGS`)."""
+
+    repeats: int
+    components: tuple[int, ...]
+    check_repeats: int
+    quality_chars: int
+    quality_seed: int
+    n_common: int
+    min_share: float
+    n_worst: int
+
+
+SETTINGS: dict[str, WritingSettings] = {
     "default": {"repeats": 2, "components": (1, 3, 8, 20), "check_repeats": 1,
                 "quality_chars": 200, "quality_seed": 0, "n_common": 3500, "min_share": 1e-4,
                 "n_worst": 20},
@@ -50,9 +73,57 @@ LIBRARY_VARIANTS = {
     "poem": ("poem", True),
     "extended": ("extended", True),
 }
+#: The writer without learned primitives given what the compound writers take from the
+#: target median: each stroke's corners and the bend of every piece between them.
+BASELINE = "corners and bends, no primitives"
+#: Every writer measured over all characters, in the order of the tables.
+QUALITY_WRITERS = (*LIBRARY_VARIANTS, BASELINE)
 
 
-def segmentation_accuracy(session, segments) -> dict[str, Any]:
+def corner_skeleton(median: Any, n: int = 40) -> np.ndarray:
+    """A stroke drawn from its median's corners and bends alone, without any primitive.
+
+    The median is cut as the compound writer cuts it
+    (:func:`lfdtext.writing.composition.split_for_writing`); every piece is
+    replaced by its chord bent by a half sine to the piece's own bend
+    (:func:`lfdtext.writing.strokes.stroke_bend`), ``p(u) = w_i + u c +
+    beta |c| sin(pi u) n`` with ``c`` the chord, ``n`` its unit normal to the
+    left and ``u`` in [0, 1] (the bend of equation :math:numref:`eq-write-bend`
+    applied to a straight line). The pieces share their corners.
+
+    Parameters
+    ----------
+    median : array_like of shape (m, 2)
+    n : int, default 40
+        Points per piece.
+
+    Returns
+    -------
+    ndarray of shape (n_pieces * (n - 1) + 1, 2)
+    """
+    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 2:
+        raise ValueError(f"n must be an int >= 2, got {n!r}")
+    u = np.linspace(0.0, 1.0, n)[:, None]
+    out: list[np.ndarray] = []
+    for piece in split_for_writing(median).pieces:
+        c = piece[-1] - piece[0]
+        length = float(np.hypot(*c))
+        beta = stroke_bend(piece) if length > 0.0 else 0.0
+        normal = np.array([-c[1], c[0]]) / length if length > 0.0 else np.zeros(2)
+        path = piece[0] + u * c + beta * length * np.sin(np.pi * u) * normal
+        out.append(path if not out else path[1:])
+    return np.vstack(out)
+
+
+def skeleton_character(char: str, medians: list[np.ndarray]) -> GeneratedCharacter:
+    """``char`` with every stroke a :func:`corner_skeleton` of its median."""
+    strokes = [corner_skeleton(m) for m in medians]
+    return GeneratedCharacter(char, strokes, ["skeleton"] * len(strokes),
+                              [np.asarray(m, float) for m in medians], "types")
+
+
+def segmentation_accuracy(session: "TeachingSession", segments: Sequence[tuple[int, int]]
+                          ) -> dict[str, Any]:
     """Compare detected strokes with the session's ground truth, stroke by stroke.
 
     Parameters
@@ -87,7 +158,7 @@ def segmentation_accuracy(session, segments) -> dict[str, Any]:
     return out
 
 
-@dataclass
+@dataclass(frozen=True)
 class WritingData:
     """What :func:`compute` returns.
 
@@ -122,22 +193,106 @@ class WritingData:
         台 composed from taught components.
     """
 
-    settings: dict
-    session: Any
-    segments: list
-    accuracy: dict
-    segmentation_all: list
-    segmentation_all_correct: tuple
-    taught: Any
-    libraries: dict
-    component_scores: dict
-    library: Any
-    generated: list
-    parts: Any
+    settings: WritingSettings
+    session: "TeachingSession"
+    segments: list[tuple[int, int]]
+    accuracy: dict[str, Any]
+    segmentation_all: list[tuple[str, int, int, int]]
+    segmentation_all_correct: tuple[int, int]
+    taught: TaughtStrokes
+    libraries: dict[int, StrokeLibrary]
+    component_scores: dict[int, tuple[float, float, float]]
+    library: StrokeLibrary
+    generated: list[GeneratedCharacter]
+    parts: GeneratedCharacter
     teaching: "TeachingData | None" = None
 
 
-@dataclass
+@dataclass(frozen=True)
+class QualityRow:
+    """One writer over the characters drawn (% of the box).
+
+    Attributes
+    ----------
+    writer : str
+        One of :data:`QUALITY_WRITERS`.
+    mean_median, mean_p90, mean_p99 : float
+        Median, 90th and 99th percentile over the characters of the mean
+        distance of a character's strokes.
+    worst_median, worst_p90, worst_p99 : float
+        The same of the character's worst-stroke Hausdorff distance.
+    within5, within10 : float
+        Share (%) of the characters whose worst stroke is within 5 (10) % of the box.
+    """
+
+    writer: str
+    mean_median: float
+    mean_p90: float
+    mean_p99: float
+    worst_median: float
+    worst_p90: float
+    worst_p99: float
+    within5: float
+    within10: float
+
+
+@dataclass(frozen=True)
+class WorstRow:
+    """One of the characters a writer draws worst.
+
+    Attributes
+    ----------
+    writer : str
+    rank : int
+        1 for the worst.
+    char : str
+    worst : float
+        Hausdorff distance of its worst stroke (% of the box).
+    mean : float
+        Mean distance of its strokes (% of the box).
+    stroke : int
+        Number (from 1) of its worst stroke.
+    written_with : str
+        The types that wrote that stroke, joined by ``"+"``.
+    """
+
+    writer: str
+    rank: int
+    char: str
+    worst: float
+    mean: float
+    stroke: int
+    written_with: str
+
+
+def quality_rows(mean: dict[str, np.ndarray], worst: dict[str, np.ndarray]
+                 ) -> tuple[QualityRow, ...]:
+    """:class:`QualityRow` of every writer from its per-character distances."""
+    rows = []
+    for name in mean:
+        m, w = mean[name], worst[name]
+        pm, pw = np.percentile(m, [50, 90, 99]), np.percentile(w, [50, 90, 99])
+        rows.append(QualityRow(writer=name, mean_median=float(pm[0]), mean_p90=float(pm[1]),
+                               mean_p99=float(pm[2]), worst_median=float(pw[0]),
+                               worst_p90=float(pw[1]), worst_p99=float(pw[2]),
+                               within5=float(100.0 * np.mean(w <= 5.0)),
+                               within10=float(100.0 * np.mean(w <= 10.0))))
+    return tuple(rows)
+
+
+def _worst_rows(worst_generated: dict[str, tuple[GeneratedCharacter, ...]]
+                ) -> tuple[WorstRow, ...]:
+    rows = []
+    for name, gens in worst_generated.items():
+        for r, g in enumerate(gens, start=1):
+            d = np.array([stroke_distance(s, m) for s, m in zip(g.strokes, g.reference)])
+            k = int(np.argmax(d[:, 1]))
+            rows.append(WorstRow(name, r, g.char, float(d[:, 1].max()), float(d[:, 0].mean()),
+                                 k + 1, g.kinds[k]))
+    return tuple(rows)
+
+
+@dataclass(frozen=True)
 class TeachingData:
     """What :func:`compute_teaching` returns.
 
@@ -153,21 +308,34 @@ class TeachingData:
     chars : str
         The characters drawn at random (seeded) from all of ``data/hanzi``.
     mean, worst : dict of str -> ndarray of shape (len(chars),)
-        Per library variant (:data:`LIBRARY_VARIANTS`): the mean distance of
-        each character's strokes and its worst stroke's Hausdorff distance
-        (% of the box, :func:`lfdtext.writing.character_distance`).
-    worst_generated : dict of str -> list of GeneratedCharacter
-        Per variant, the ``n_worst`` characters with the largest worst-stroke
-        distance, worst first.
+        Per writer of :data:`QUALITY_WRITERS`: the mean distance of each
+        character's strokes and its worst stroke's Hausdorff distance (% of
+        the box, :func:`lfdtext.writing.character_distance`).
+    worst_generated : dict of str -> tuple of GeneratedCharacter
+        Per library variant, the ``n_worst`` characters with the largest
+        worst-stroke distance, worst first.
+    quality : tuple of QualityRow
+        One per writer (:func:`quality_rows`).
+    worst_rows : tuple of WorstRow
+        The characters of ``worst_generated``, writer by writer, worst first.
     """
 
     teaching_set: TeachingSet
-    library: Any
-    taught: Any
+    library: StrokeLibrary
+    taught: TaughtStrokes
     chars: str
-    mean: dict
-    worst: dict
-    worst_generated: dict
+    mean: dict[str, np.ndarray]
+    worst: dict[str, np.ndarray]
+    worst_generated: dict[str, tuple[GeneratedCharacter, ...]]
+    quality: tuple[QualityRow, ...]
+    worst_rows: tuple[WorstRow, ...]
+
+    def quality_of(self, writer: str) -> QualityRow:
+        """The :class:`QualityRow` of ``writer``."""
+        for row in self.quality:
+            if row.writer == writer:
+                return row
+        raise KeyError(f"no writer {writer!r}; the writers are {QUALITY_WRITERS}")
 
 
 @register("writing", "pen-lift segmentation, GMR/DMP stroke library and new characters (Li et al. 2019)")
@@ -196,7 +364,7 @@ def compute(scale: str = "default", progress: bool = False, teaching: bool = Tru
     bar.update()
 
     # 2. segmentation on all 20 characters (without the robot, check_repeats noise seeds each)
-    seg_all = []
+    seg_all: list[tuple[str, int, int, int]] = []
     n_ok = n_all = 0
     for c in POEM_TAUGHT + POEM_GENERATED:
         oks = []
@@ -211,8 +379,8 @@ def compute(scale: str = "default", progress: bool = False, teaching: bool = Tru
 
     # 3. stroke library and the number of Gaussians
     taught = learn_from_session(session)
-    libs = {}
-    scores = {}
+    libs: dict[int, StrokeLibrary] = {}
+    scores: dict[int, tuple[float, float, float]] = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # EM convergence notes for the small K
         for K in cfg["components"]:
@@ -237,7 +405,7 @@ def compute(scale: str = "default", progress: bool = False, teaching: bool = Tru
                        taught=taught, libraries=libs, component_scores=scores, library=lib,
                        generated=generated, parts=parts)
     if teaching:
-        data.teaching = compute_teaching(data, progress=progress)
+        data = replace(data, teaching=compute_teaching(data, progress=progress))
     return data
 
 
@@ -290,13 +458,16 @@ def compute_teaching(data: WritingData, progress: bool = False) -> TeachingData:
     libs = {"poem": data.library, "extended": ext}
     variants = {name: (libs[which], compound) for name, (which, compound) in LIBRARY_VARIANTS.items()}
     mean, worst = quality_over_characters(chars, variants, med, progress)
+    d = np.array([character_distance(skeleton_character(c, med[c])) for c in chars])
+    mean[BASELINE], worst[BASELINE] = d[:, 0], d[:, 1]
     worst_gen = {}
     for name, (lib, compound) in variants.items():
         order = np.argsort(-worst[name], kind="stable")[:cfg["n_worst"]]
-        worst_gen[name] = [compose_character(chars[i], lib, med[chars[i]], compound=compound)
-                           for i in order]
+        worst_gen[name] = tuple(compose_character(chars[i], lib, med[chars[i]],
+                                                  compound=compound) for i in order)
     return TeachingData(teaching_set=ts, library=ext, taught=ext_taught, chars=chars, mean=mean,
-                        worst=worst, worst_generated=worst_gen)
+                        worst=worst, worst_generated=worst_gen, quality=quality_rows(mean, worst),
+                        worst_rows=_worst_rows(worst_gen))
 
 
 def tables(data: WritingData) -> dict[str, Table]:
@@ -312,31 +483,48 @@ def tables(data: WritingData) -> dict[str, Table]:
             rows.append([c, len(k), len(k), float(s0.min()), float(s0.max()), float(s1.min()),
                          float(s1.max()), float(100.0 * acc["kept"][k].min())])
         else:
-            rows.append([c, len(k), "?", *[float("nan")] * 5])
+            rows.append([c, len(k), None, None, None, None, None, None])
     out["segmentation"] = Table(
         ["character", "strokes (true)", "strokes (found)", "start error min (ms)", "start error max (ms)",
          "stop error min (ms)", "stop error max (ms)", "pen-down samples kept, min (%)"],
         rows, caption=f"Segmentation of the teaching session ({cfg['repeats']} repeats, "
                       f"{len(session.t)} samples at {session.rate:g} Hz): per character, over all "
-                      "repeats; signed errors, detected minus true (negative: early)")
+                      "repeats; signed errors in ms, detected minus true (negative: early); "
+                      "a dash where the stroke count is wrong",
+        labels={"strokes (true)": "strokes", "strokes (found)": "found",
+                "start error min (ms)": "start min", "start error max (ms)": "start max",
+                "stop error min (ms)": "stop min", "stop error max (ms)": "stop max",
+                "pen-down samples kept, min (%)": "kept, min (%)"},
+        formats={c: ".0f" for c in ("start error min (ms)", "start error max (ms)",
+                                    "stop error min (ms)", "stop error max (ms)",
+                                    "pen-down samples kept, min (%)")},
+        name="tbl-writing-seg")
     out["segmentation_all"] = Table(["character", "strokes", "runs correct", "runs"],
                                     [list(r) for r in data.segmentation_all],
-                                    caption="Stroke count found on all 20 characters")
+                                    caption="Stroke count found on all 20 characters",
+                                    name="tbl-writing-seg-all")
     out["components"] = Table(
         ["K", "horizontal: RMS to repeat mean (unit size)", "generated: mean dist (%)", "generated: max dist (%)"],
         [[K, *v] for K, v in data.component_scores.items()],
         caption="Effect of the number of Gaussians of the time-driven GMR (the second half "
-                "written with one primitive per stroke)")
+                "written with one primitive per stroke)",
+        labels={"horizontal: RMS to repeat mean (unit size)":
+                "horizontal stroke: RMS to the repeats' mean (chords)",
+                "generated: mean dist (%)": "characters: mean distance (%)",
+                "generated: max dist (%)": "characters: largest distance (%)"},
+        name="tbl-dmp-components")
     out["library"] = Table(["type", "repeats taught"],
                            [[k, data.library.counts_.get(k, 0)] for k in STROKE_TYPES],
-                           caption="Stroke library: taught repeats per type")
+                           caption="Stroke library: taught repeats per type",
+                           name="tbl-dmp-library")
     rows = []
     for g in data.generated + [data.parts]:
         m, M = character_distance(g)
         rows.append([g.char, g.method, len(g.strokes), m, M])
     out["distances"] = Table(["character", "method", "strokes", "mean dist (%)", "max dist (%)"],
-                             rows, caption="Generated strokes against the reference medians "
-                                           "(% of the character box)")
+                             rows, name="tbl-write-distances",
+                             caption="Generated strokes against the reference medians "
+                                     "(% of the character box)")
     if data.teaching is not None:
         out.update(_teaching_tables(data))
     return out
@@ -345,6 +533,8 @@ def tables(data: WritingData) -> dict[str, Table]:
 def _teaching_tables(data: WritingData) -> dict[str, Table]:
     """The teaching set, the coverage of stroke kinds and the quality over all characters."""
     td = data.teaching
+    if td is None:
+        raise ValueError("data: the teaching step was not run (compute(..., teaching=True))")
     ts = td.teaching_set
     rank = {c: i + 1 for i, c in enumerate(ts.common)}
     by_poem = _seen_by(ts, ts.taught)
@@ -353,11 +543,13 @@ def _teaching_tables(data: WritingData) -> dict[str, Table]:
     for c in ts.added:
         new = [e for e, chars in ts.covered_by.items() if e not in seen and c in chars]
         seen.update(new)
-        rows.append([c, rank[c], sum(1 for k in td.taught.chars if k == c) // data.session.repeats,
+        n_taught = sum(1 for k in td.taught.chars if k == c)
+        rows.append([c, rank[c], n_taught // data.session.repeats,
                      len(new), float(100.0 * sum(ts.share[e] for e in new))])
     out = {"teaching_set": Table(
         ["character", "frequency rank", "strokes", "new contexts", "their share of strokes (%)"],
-        rows, caption=f"Characters added to the poem's half by the greedy cover of the "
+        rows, name="tbl-write-teaching-set",
+        caption=f"Characters added to the poem's half by the greedy cover of the "
                       f"{len(ts.elements)} stroke contexts of the {len(ts.common):,} most common "
                       "characters, in the order chosen")}
     kind_share: dict = {}
@@ -376,37 +568,46 @@ def _teaching_tables(data: WritingData) -> dict[str, Table]:
     rows = [[k, float(100.0 * kind_share.get(k, 0.0)), n_ctx.get(k, 0), cov_poem.get(k, 0),
              cov_ext.get(k, 0), poem_lib.counts_.get(k, 0), ext_lib.counts_.get(k, 0)]
             for k in STROKE_TYPES]
-    rows.append([HOOK, float("nan"), 0, 0, 0, int(getattr(poem_lib, "hook_count_", 0)),
+    rows.append([HOOK, None, 0, 0, 0, int(getattr(poem_lib, "hook_count_", 0)),
                  int(getattr(ext_lib, "hook_count_", 0))])
     out["kind_coverage"] = Table(
         ["kind", "share of strokes (%)", "contexts", "covered by the poem", "covered by the extended set",
          "repeats taught: poem", "repeats taught: extended"],
-        rows, caption=f"Coverage of stroke kinds in the {len(ts.common):,} most common characters "
-                      "(share: frequency-weighted; contexts: kind x size x direction with at least "
-                      f"{100 * data.settings['min_share']:g} % of the strokes; hooks are the final "
-                      "pieces of compound strokes and have no share of their own)")
-    rows = []
-    for name in td.mean:
-        m, w = td.mean[name], td.worst[name]
-        rows.append([name, *[float(v) for v in np.percentile(m, [50, 90, 99])],
-                     *[float(v) for v in np.percentile(w, [50, 90, 99])],
-                     float(100.0 * np.mean(w <= 5.0)), float(100.0 * np.mean(w <= 10.0))])
-    out["quality"] = Table(
-        ["library", "mean dist: median (%)", "mean dist: 90th pct (%)", "mean dist: 99th pct (%)",
-         "worst stroke: median (%)", "worst stroke: 90th pct (%)", "worst stroke: 99th pct (%)",
-         "characters with worst stroke <= 5 % (%)", "characters with worst stroke <= 10 % (%)"],
-        rows, caption=f"Quality over {len(td.chars):,} characters drawn at random (seed "
-                      f"{data.settings['quality_seed']}) from data/hanzi: per character, the mean "
-                      "distance of its strokes and its worst stroke's Hausdorff distance (% of the box)")
-    rows = []
-    for name, gens in td.worst_generated.items():
-        for r, g in enumerate(gens, start=1):
-            d = np.array([stroke_distance(s, m) for s, m in zip(g.strokes, g.reference)])
-            k = int(np.argmax(d[:, 1]))
-            rows.append([name, r, g.char, float(d[:, 1].max()), float(d[:, 0].mean()), k + 1, g.kinds[k]])
+        rows, name="tbl-write-kind-coverage",
+        caption=f"Coverage of stroke kinds in the {len(ts.common):,} most common characters "
+                "(share: frequency-weighted; contexts: kind x size x direction with at least "
+                f"{100 * data.settings['min_share']:g} % of the strokes; hooks are the final "
+                "pieces of compound strokes and have no share of their own, hence the dash)")
+    out.update(_quality_tables(data))
+    return out
+
+
+def _quality_tables(data: WritingData) -> dict[str, Table]:
+    """The writers over all characters drawn, and the characters drawn worst."""
+    td = data.teaching
+    if td is None:
+        raise ValueError("data: the teaching step was not run (compute(..., teaching=True))")
+    n = f"{len(td.chars):,} characters drawn at random (seed {data.settings['quality_seed']})"
+    out = {"quality": Table(
+        ["writer", "mean dist: median (%)", "worst stroke: median (%)",
+         "worst stroke: 90th pct (%)", "worst stroke: 99th pct (%)",
+         "worst stroke <= 5 % (% of characters)", "worst stroke <= 10 % (% of characters)"],
+        [[r.writer, r.mean_median, r.worst_median, r.worst_p90, r.worst_p99, r.within5,
+          r.within10] for r in td.quality], name="tbl-write-quality",
+        caption=f"Every writer over {n} from data/hanzi: per character, the mean distance of "
+                "its strokes and its worst stroke's Hausdorff distance (% of the box), "
+                "against the median the writer was given")}
+    out["quality_mean"] = Table(
+        ["writer", "mean dist: median (%)", "mean dist: 90th pct (%)", "mean dist: 99th pct (%)"],
+        [[r.writer, r.mean_median, r.mean_p90, r.mean_p99] for r in td.quality],
+        name="tbl-write-quality-mean",
+        caption=f"The mean distance of the characters' strokes over the same {n}: its tail")
     out["worst"] = Table(["library", "rank", "character", "worst stroke (%)", "mean dist (%)",
-                          "worst stroke number", "written with"], rows,
-                         caption=f"The {data.settings['n_worst']} characters drawn worst by each library")
+                          "worst stroke number", "written with"],
+                         [[r.writer, r.rank, r.char, r.worst, r.mean, r.stroke, r.written_with]
+                          for r in td.worst_rows], name="tbl-write-worst",
+                         caption=f"The {data.settings['n_worst']} characters drawn worst by "
+                                 "each library")
     return out
 
 
@@ -424,85 +625,74 @@ def figures(data: WritingData) -> dict[str, Any]:
     return out
 
 
-def quality_figure(teaching: TeachingData, threshold: float = 5.0):
-    """Histograms of the worst-stroke Hausdorff distance, one per library variant."""
+def quality_figure(teaching: TeachingData, threshold: float = 5.0) -> "Figure":
+    """Histograms of the worst-stroke Hausdorff distance, one per writer."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    fig, ax = plt.subplots(figsize=(7.4, 3.4))
     top = max(float(w.max()) for w in teaching.worst.values())
     bins = np.linspace(0.0, top * 1.02, 41)
     for k, (name, w) in enumerate(teaching.worst.items()):
         ax.hist(w, bins=bins, histtype="step", lw=1.8, color=f"C{k}",
+                ls="--" if name == BASELINE else "-",
                 label=f"{name} ({100 * np.mean(w <= threshold):.0f} % within {threshold:g} %)")
     ax.axvline(threshold, color="k", ls=":", lw=1)
     ax.set_xlabel("worst stroke of the character, Hausdorff distance (% of the box)")
     ax.set_ylabel("characters")
-    ax.set_title(f"{len(teaching.chars):,} characters drawn at random")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     fig.tight_layout()
     plt.close(fig)
     return fig
 
 
-def worst_figure(teaching: TeachingData, variants: tuple = ("poem", "extended")):
+def _row_of_characters(ax: Any, gens: Any, labels: list[str], colour: str,
+                       with_reference: bool = True, step: float = 1100.0) -> None:
+    """Characters side by side in one axes, each labelled above."""
+    for j, (g, label) in enumerate(zip(gens, labels)):
+        dx = j * step
+        if with_reference:
+            for m in g.reference:
+                ax.plot(m[:, 0] + dx, m[:, 1], color="0.8", lw=2.5, solid_capstyle="round")
+        for st in g.strokes:
+            ax.plot(st[:, 0] + dx, st[:, 1], colour, lw=1.0)
+        ax.text(dx + 512, 950, label, ha="center", fontsize=9)
+    ax.set_xlim(-40, step * 10)
+    ax.set_ylim(-124, 1120)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+
+
+def worst_figure(teaching: TeachingData,
+                 variants: tuple[str, ...] = ("poem", "extended")) -> "Figure":
     """The worst-drawn characters of each library (red) over their reference medians (grey)."""
     plt = pyplot()
     use_cjk_font()
-    n = max(len(teaching.worst_generated[v]) for v in variants)
-    cols = 10
-    rows_per = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows_per * len(variants), cols, figsize=(cols * 0.95, rows_per * len(variants) * 1.1),
+    per_row = 10
+    rows = [(name, teaching.worst_generated[name][i:i + per_row]) for name in variants
+            for i in range(0, len(teaching.worst_generated[name]), per_row)]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(7.4, 0.78 * len(rows) + 0.1),
                              squeeze=False)
-    for v, name in enumerate(variants):
-        for k in range(rows_per * cols):
-            ax = axes[v * rows_per + k // cols, k % cols]
-            ax.set_xticks([]); ax.set_yticks([])
-            ax.set_xlim(0, 1024); ax.set_ylim(-124, 900); ax.set_aspect("equal")
-            gens = teaching.worst_generated[name]
-            if k >= len(gens):
-                ax.axis("off")
-                continue
-            g = gens[k]
-            for m in g.reference:
-                ax.plot(m[:, 0], m[:, 1], color="0.8", lw=3, solid_capstyle="round")
-            for s in g.strokes:
-                ax.plot(s[:, 0], s[:, 1], "C3", lw=1.2)
-            worst = max(stroke_distance(s, m)[1] for s, m in zip(g.strokes, g.reference))
-            ax.set_title(f"{worst:.0f} %", fontsize=6)
-        axes[v * rows_per, 0].set_ylabel(name, fontsize=7)
-    fig.suptitle("Worst drawn characters, worst first (red: written; grey: reference)", fontsize=9)
-    fig.tight_layout()
+    for ax, (name, gens) in zip(axes[:, 0], rows):
+        labels = [f"{max(stroke_distance(s, m)[1] for s, m in zip(g.strokes, g.reference)):.0f} %"
+                  for g in gens]
+        _row_of_characters(ax, gens, labels, "C3")
+        ax.text(-80, 400, name, ha="right", va="center", fontsize=9)
+    fig.subplots_adjust(left=0.1, right=0.99, top=0.99, bottom=0.01, hspace=0.08)
     plt.close(fig)
     return fig
 
 
-def characters_figure(taught, generated):
-    """Fig 6 of the paper: taught characters (top rows) and generated ones (bottom rows)."""
+def characters_figure(taught: TaughtStrokes,
+                      generated: Sequence[GeneratedCharacter]) -> "Figure":
+    """Fig 6 of the paper: taught characters (top row) and generated ones (bottom row)."""
     plt = pyplot()
-
     use_cjk_font()
-
-    ref = load_hanzi()
     by_char = taught.by_char()
-    fig, axes = plt.subplots(4, 5, figsize=(9, 7.6))
-    for k, c in enumerate(POEM_TAUGHT):
-        ax = axes.flat[k]
-        for s in by_char[c]:
-            ax.plot(s[:, 0], s[:, 1], "k", lw=2.2, solid_capstyle="round")
-        ax.set_title(f"taught {k + 1}", fontsize=8)
-    for k, g in enumerate(generated):
-        ax = axes.flat[10 + k]
-        for m in ref[g.char]:
-            ax.plot(m[:, 0], m[:, 1], color="0.8", lw=5, solid_capstyle="round")
-        for s in g.strokes:
-            ax.plot(s[:, 0], s[:, 1], "C3", lw=2.0, solid_capstyle="round")
-        ax.set_title(f"generated {k + 11}", fontsize=8)
-    for ax in axes.flat:
-        ax.set_xlim(0, 1024)
-        ax.set_ylim(-124, 900)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
-    fig.suptitle("Taught (black, as recorded) and generated (red, over the reference in grey)")
-    fig.tight_layout()
+    fig, axes = plt.subplots(2, 1, figsize=(7.4, 1.9))
+    recorded = [GeneratedCharacter(c, by_char[c], [], [], "types") for c in POEM_TAUGHT]
+    _row_of_characters(axes[0], recorded, list(POEM_TAUGHT), "k", with_reference=False)
+    _row_of_characters(axes[1], generated, [g.char for g in generated], "C3")
+    for ax, label in zip(axes, ("taught", "generated")):
+        ax.text(-80, 400, label, ha="right", va="center", fontsize=9)
+    fig.subplots_adjust(left=0.1, right=0.99, top=0.99, bottom=0.01, hspace=0.08)
     plt.close(fig)  # kept in Result.figures; not shown by every notebook that runs the experiment
     return fig

@@ -48,7 +48,7 @@ def _int64(value: int) -> Any:
 
 
 @functools.cache
-def _sy2sb():
+def _sy2sb() -> Any:
     """``dsytrd_sy2sb`` from a loaded BLAS library, or ``None`` if none exports it."""
     for path in blas_library_paths():
         try:

@@ -111,7 +111,7 @@ _capsule_pointer = ctypes.PYFUNCTYPE(ctypes.c_void_p, ctypes.py_object, ctypes.c
 
 
 @functools.cache
-def _routine(module_name: str, name: str):
+def _routine(module_name: str, name: str) -> Callable[..., None]:
     """A Fortran routine of scipy's BLAS or LAPACK as a ctypes function.
 
     scipy publishes the addresses of the routines it links against in the
@@ -228,10 +228,11 @@ def _cho_solve(L: np.ndarray, b: np.ndarray) -> np.ndarray:
     return solve_triangular(L, z, lower=True, trans="T", check_finite=False)
 
 
-def _safe(objective):
+def _safe(objective: Callable[..., tuple[float, np.ndarray]]
+          ) -> Callable[..., tuple[float, np.ndarray]]:
     """Wrap an objective so a failed factorisation gives a large value, not a crash."""
 
-    def f(theta, *args):
+    def f(theta: np.ndarray, *args: Any) -> tuple[float, np.ndarray]:
         try:
             value, grad = objective(theta, *args)
         except np.linalg.LinAlgError:
@@ -304,9 +305,9 @@ class _Standardiser:
         return (A - self.mean) / self.std
 
 
-def _restart_starts(theta0: np.ndarray, lo: np.ndarray, hi: np.ndarray, n_restarts: int,
+def _restart_starts(theta0: np.ndarray, lo: np.ndarray, hi: np.ndarray, n_init: int,
                     rng: np.random.Generator) -> list[np.ndarray]:
-    """``theta0`` and ``n_restarts`` starts drawn uniformly inside the bounds.
+    """``n_init`` starts: ``theta0`` and ``n_init - 1`` drawn uniformly inside the bounds.
 
     ``theta`` holds log-hyperparameters, so a uniform draw in ``[lo, hi]`` is
     log-uniform in the hyperparameters (as scikit-learn's
@@ -314,7 +315,7 @@ def _restart_starts(theta0: np.ndarray, lo: np.ndarray, hi: np.ndarray, n_restar
     finite bounds (e.g. the entries of a Cholesky factor) keep ``theta0``.
 
     Why the bounds and not a perturbation of ``theta0``: on the data of
-    scikit-learn's ``test_random_starts`` (25 points, 2 inputs, 4 restarts,
+    scikit-learn's ``test_random_starts`` (25 points, 2 inputs, ``n_init=5``,
     seeds 0-9, scikit-learn's kernel bounds and initial values) the best log
     marginal likelihood was, as mean (std) over the seeds: -39.78 (2.77;
     the best optimum -34.32 found in 1 of 10 seeds) with ``theta0 + N(0, 1)``
@@ -324,15 +325,16 @@ def _restart_starts(theta0: np.ndarray, lo: np.ndarray, hi: np.ndarray, n_restar
     """
     finite = np.isfinite(lo) & np.isfinite(hi)
     starts = [theta0]
-    for _ in range(n_restarts):
+    for _ in range(n_init - 1):
         t = theta0.copy()
         t[finite] = rng.uniform(lo[finite], hi[finite])
         starts.append(t)
     return starts
 
 
-def _minimise(objective, starts: list[np.ndarray], bounds: list[tuple[float, float]],
-              max_iter: int, args: tuple) -> tuple[np.ndarray, float]:
+def _minimise(objective: Callable[..., tuple[float, np.ndarray]], starts: list[np.ndarray],
+              bounds: list[tuple[float, float]], max_iter: int, args: tuple
+              ) -> tuple[np.ndarray, float]:
     from scipy.optimize import minimize   # at first fit: it costs a fifth of a second to import
 
     f = _safe(objective)

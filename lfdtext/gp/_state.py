@@ -219,6 +219,7 @@ def multitask_from_state(cls: type, state: SavedState) -> Any:
 
 
 def _check_route_shapes(route: str, factors: list[np.ndarray], n: int, m: int) -> None:
+    want: list[tuple[int, ...] | None]
     if route == "eigen":
         want = [(n, n), (n, m)]
     elif route == "band":

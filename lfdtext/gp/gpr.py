@@ -2,9 +2,10 @@
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import solve_triangular
 
 from lfdtext._threads import with_single_blas_thread
@@ -92,19 +93,25 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         Initial or fixed noise variance ``sigma_n^2``.
     optimize : bool, default True
         Learn the hyperparameters by maximising the log marginal likelihood.
-    n_restarts : int, default 2
-        Extra optimiser runs, each from log-hyperparameters drawn uniformly
-        inside the bounds (log-uniform hyperparameters, as scikit-learn
-        draws them); the best run is kept. The measurement that chose this
-        draw is in ``lfdtext.gp._common._restart_starts``.
+    n_init : int, default 3
+        Optimiser runs (at least 1): the first from the initial
+        hyperparameters, each further one from log-hyperparameters drawn
+        uniformly inside the bounds (log-uniform hyperparameters, as
+        scikit-learn draws its restarts); the best run is kept. The
+        measurement that chose this draw is in
+        ``lfdtext.gp._common._restart_starts``.
     max_iter : int, default 200
         L-BFGS-B iterations per run.
     normalize : bool, default True
         Standardise inputs and outputs (column-wise) before fitting.
-    length_scale_bounds, signal_variance_bounds, noise_variance_bounds : pair of float
-        Box constraints for the optimiser.
+    length_scale_bounds : pair of float, default (1e-2, 1e3)
+        Box constraint of every length scale for the optimiser.
+    signal_variance_bounds : pair of float, default (1e-3, 1e3)
+        Box constraint of the signal variance.
+    noise_variance_bounds : pair of float, default (1e-6, 10.0)
+        Box constraint of the noise variance.
     random_state : None, int or numpy.random.Generator
-        Seeds the restarts.
+        Seeds the starts after the first.
 
     Attributes
     ----------
@@ -138,18 +145,18 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
 
     _tag_overrides = {"target_tags.multi_output": True}  # for scikit-learn's tooling
 
-    def __init__(self, length_scale: Any = None, signal_variance: float = 1.0,
-                 noise_variance: float = 0.1, optimize: bool = True, n_restarts: int = 2,
+    def __init__(self, length_scale: ArrayLike | None = None, *, signal_variance: float = 1.0,
+                 noise_variance: float = 0.1, optimize: bool = True, n_init: int = 3,
                  max_iter: int = 200, normalize: bool = True,
                  length_scale_bounds: tuple[float, float] = (1e-2, 1e3),
                  signal_variance_bounds: tuple[float, float] = (1e-3, 1e3),
                  noise_variance_bounds: tuple[float, float] = (1e-6, 10.0),
-                 random_state: Any = None) -> None:
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.length_scale = length_scale
         self.signal_variance = signal_variance
         self.noise_variance = noise_variance
         self.optimize = optimize
-        self.n_restarts = n_restarts
+        self.n_init = n_init
         self.max_iter = max_iter
         self.normalize = normalize
         self.length_scale_bounds = length_scale_bounds
@@ -181,7 +188,7 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         ls0 = _initial_length_scale(self.length_scale, p)
         sf0 = check_float(self.signal_variance, "signal_variance", minimum=0.0, strict_minimum=True)
         sn0 = check_float(self.noise_variance, "noise_variance", minimum=0.0, strict_minimum=True)
-        n_restarts = check_int(self.n_restarts, "n_restarts", minimum=0)
+        n_init = check_int(self.n_init, "n_init", minimum=1)
         max_iter = check_int(self.max_iter, "max_iter", minimum=1)
         if not isinstance(self.optimize, bool):
             raise TypeError("optimize must be a bool")
@@ -207,7 +214,7 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         thetas = np.empty((m, p + 2))
         for j in range(m):
             if self.optimize:
-                starts = _restart_starts(theta0, lo, hi, n_restarts, rng)
+                starts = _restart_starts(theta0, lo, hi, n_init, rng)
                 thetas[j], _ = _minimise(gpr_neg_log_marginal_likelihood, starts, bounds,
                                          max_iter, (Xs, Ys[:, j]))
             else:
@@ -235,21 +242,26 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         self._thetas = thetas
         self.n_features_in_ = p
         self.n_outputs_ = 1 if single else thetas.shape[0]
-        self.length_scale_ = np.exp(thetas[:, :p])
-        self.signal_variance_ = np.exp(thetas[:, p])
-        self.noise_variance_ = np.exp(thetas[:, p + 1])
-        self.log_marginal_likelihood_ = lml
-        self.jitter_ = jitter
-        if single:
-            self.length_scale_ = self.length_scale_[0]
-            self.signal_variance_ = float(self.signal_variance_[0])
-            self.noise_variance_ = float(self.noise_variance_[0])
-            self.log_marginal_likelihood_ = float(lml[0])
-            self.jitter_ = float(jitter[0])
+        length_scale = np.exp(thetas[:, :p])
+        signal, noise = np.exp(thetas[:, p]), np.exp(thetas[:, p + 1])
+        self.length_scale_ = length_scale[0] if single else length_scale
+        self.signal_variance_: float | np.ndarray = float(signal[0]) if single else signal
+        self.noise_variance_: float | np.ndarray = float(noise[0]) if single else noise
+        self.log_marginal_likelihood_: float | np.ndarray = float(lml[0]) if single else lml
+        self.jitter_: float | np.ndarray = float(jitter[0]) if single else jitter
         self._single = single
         return self
 
-    def predict(self, X: Any, return_std: bool = False):
+    @overload
+    def predict(self, X: Any, return_std: Literal[False] = ...) -> np.ndarray: ...
+    @overload
+    def predict(self, X: Any, return_std: Literal[True]
+                ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def predict(self, X: Any, return_std: bool = ...
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
+    def predict(self, X: Any, return_std: bool = False
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Posterior mean (and standard deviation) of the latent function, eq. (11).
 
         Parameters
@@ -281,16 +293,16 @@ class GPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
             sf2 = float(np.exp(th[p]))
             Ks = se_ard(Xs, self._X, np.exp(th[:p]), sf2)
             mean[:, j] = Ks @ self._alpha[j]
-            if return_std:
+            if std is not None:
                 V = solve_triangular(self._chol[j], Ks.T, lower=True, check_finite=False)
                 std[:, j] = np.sqrt(np.maximum(sf2 - np.einsum("ij,ij->j", V, V), 0.0))
         mean = mean * self._y_scale.std + self._y_scale.mean
-        if return_std:
-            std = std * self._y_scale.std
         if self._single:
             mean = mean[:, 0]
-            std = std[:, 0] if return_std else None
-        return (mean, std) if return_std else mean
+        if std is None:
+            return mean
+        std = std * self._y_scale.std
+        return mean, (std[:, 0] if self._single else std)
 
     # ------------------------------------------------------------ persistence
     _fitted_attribute = "length_scale_"

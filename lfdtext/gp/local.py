@@ -6,6 +6,7 @@ import warnings
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lfdtext._threads import with_single_blas_thread
 from lfdtext.base import (BaseEstimator, RegressorMixin, SaveLoadMixin, check_is_fitted,
@@ -65,9 +66,10 @@ class LGPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
         its hyperparameters (one set per output) start the local fits, and the
         metric takes, per input coordinate, the shortest of its length scales
         over the outputs.
-    signal_variance, noise_variance : float, default 1.0 and 0.1
-        Initial signal and noise variances of the local GPs when
-        ``length_scale`` is given.
+    signal_variance : float, default 1.0
+        Initial signal variance of the local GPs when ``length_scale`` is given.
+    noise_variance : float, default 0.1
+        Initial noise variance of the local GPs when ``length_scale`` is given.
     optimize : bool, default True
         Fit each local GP's hyperparameters by marginal likelihood. A local
         model with no more points than hyperparameters (``p + 2``) keeps the
@@ -113,10 +115,11 @@ class LGPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
 
     _tag_overrides = {"target_tags.multi_output": True}  # for scikit-learn's tooling
 
-    def __init__(self, w_gen: float = 0.5, n_nearest: int = 4, length_scale: Any = None,
+    def __init__(self, w_gen: float = 0.5, *, n_nearest: int = 4,
+                 length_scale: ArrayLike | None = None,
                  signal_variance: float = 1.0, noise_variance: float = 0.1,
                  optimize: bool = True, max_iter: int = 100, n_hyper_samples: int = 200,
-                 random_state: Any = None) -> None:
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.w_gen = w_gen
         self.n_nearest = n_nearest
         self.length_scale = length_scale
@@ -163,7 +166,7 @@ class LGPR(SaveLoadMixin, RegressorMixin, BaseEstimator):
             sub = rng.choice(n, size=min(n, n_hyper), replace=False)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                hyper = GPR(n_restarts=0, max_iter=max_iter, random_state=0).fit(Xs[sub], Ys[sub])
+                hyper = GPR(n_init=1, max_iter=max_iter, random_state=0).fit(Xs[sub], Ys[sub])
             theta_init = np.log(np.column_stack([
                 np.atleast_2d(hyper.length_scale_), np.atleast_1d(hyper.signal_variance_),
                 np.atleast_1d(hyper.noise_variance_)]))

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import cholesky, eigh
 
 from lfdtext._threads import blas_thread_count, single_blas_thread
@@ -35,7 +36,8 @@ __all__ = ["multitask_neg_log_marginal_likelihood", "MultiTaskGP"]
 # --------------------------------------------------------------------------
 # multi-task GP (intrinsic coregionalisation model)
 # --------------------------------------------------------------------------
-def _unpack_multitask(theta: np.ndarray, p: int, m: int):
+def _unpack_multitask(theta: np.ndarray, p: int, m: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ls = np.exp(theta[:p])
     n_tri = m * (m + 1) // 2
     Lf = np.zeros((m, m))
@@ -56,7 +58,8 @@ def _pack_multitask(ls: np.ndarray, Lf: np.ndarray, noise: np.ndarray) -> np.nda
 
 
 def _kron_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, *,
-                  overwrite_kx: bool = False):
+                  overwrite_kx: bool = False
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Eigen-factors of ``C = Kf (x) Kx + diag(noise) (x) I``.
 
     Returns ``lx, Ux, lf, P, S`` with ``C^{-1} = (P (x) Ux) diag(1/S) (P (x) Ux)^T``,
@@ -82,7 +85,8 @@ def _task_rotation(Kf: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def _rotated_cholesky(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray,
-                      Y: np.ndarray | None = None, *, n_workers: int = 1):
+                      Y: np.ndarray | None = None, *, n_workers: int = 1
+                      ) -> tuple[Any, ...]:
     """Cholesky factors of ``C = Kf (x) Kx + diag(noise) (x) I`` in the rotated task basis.
 
     With ``P = D^{-1/2} U_f`` from the eigendecomposition
@@ -143,7 +147,8 @@ def _rotated_cholesky(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray,
 
 
 def _band_factors(Kx: np.ndarray, Kf: np.ndarray, noise: np.ndarray, Y: np.ndarray, *,
-                  kd: int, n_workers: int = 1, overwrite_kx: bool = False):
+                  kd: int, n_workers: int = 1, overwrite_kx: bool = False
+                  ) -> tuple[np.ndarray, np.ndarray, tuple[Any, Any, Any], np.ndarray, float]:
     """Factors of ``C = Kf (x) Kx + diag(noise) (x) I`` from one band reduction of ``Kx``.
 
     In the rotated task basis of :func:`_rotated_cholesky` the blocks are
@@ -334,15 +339,20 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
         Initial (or fixed) noise variance of each task.
     optimize : bool, default True
         Learn all hyperparameters by maximising the log marginal likelihood.
-    n_restarts : int, default 1
-        Extra optimiser runs, each from length scales and noises drawn
+    n_init : int, default 2
+        Optimiser runs (at least 1): the first from the initial
+        hyperparameters, each further one from length scales and noises drawn
         log-uniformly inside their bounds (the task covariance starts from its
         initial value); the best run is kept.
     max_iter : int, default 300
     normalize : bool, default True
         Standardise inputs and outputs column-wise.
-    length_scale_bounds, noise_variance_bounds : pair of float
+    length_scale_bounds : pair of float, default (1e-2, 1e3)
+        Box constraint of every length scale for the optimiser.
+    noise_variance_bounds : pair of float, default (1e-6, 10.0)
+        Box constraint of every task's noise variance.
     random_state : None, int or numpy.random.Generator
+        Seeds the starts after the first.
 
     Attributes
     ----------
@@ -366,17 +376,18 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
     # for scikit-learn's tooling: Y must be 2-D, one column per task
     _tag_overrides = {"target_tags.multi_output": True, "target_tags.single_output": False}
 
-    def __init__(self, length_scale: Any = None, task_covariance: Any = None,
-                 noise_variance: Any = 0.1, optimize: bool = True, n_restarts: int = 1,
+    def __init__(self, length_scale: ArrayLike | None = None, *,
+                 task_covariance: ArrayLike | None = None,
+                 noise_variance: ArrayLike = 0.1, optimize: bool = True, n_init: int = 2,
                  max_iter: int = 300, normalize: bool = True,
                  length_scale_bounds: tuple[float, float] = (1e-2, 1e3),
                  noise_variance_bounds: tuple[float, float] = (1e-6, 10.0),
-                 random_state: Any = None) -> None:
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.length_scale = length_scale
         self.task_covariance = task_covariance
         self.noise_variance = noise_variance
         self.optimize = optimize
-        self.n_restarts = n_restarts
+        self.n_init = n_init
         self.max_iter = max_iter
         self.normalize = normalize
         self.length_scale_bounds = length_scale_bounds
@@ -425,7 +436,7 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
         m = Y.shape[1]
         ls0 = _initial_length_scale(self.length_scale, p)
         noise0 = _positive_vector(self.noise_variance, "noise_variance", m)
-        n_restarts = check_int(self.n_restarts, "n_restarts", minimum=0)
+        n_init = check_int(self.n_init, "n_init", minimum=1)
         max_iter = check_int(self.max_iter, "max_iter", minimum=1)
         if not isinstance(self.optimize, bool):
             raise TypeError("optimize must be a bool")
@@ -439,6 +450,33 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
         self._y_scale = _Standardiser(Y, self.normalize)
         Xs = self._x_scale(X)
         Ys = self._y_scale(Y)
+        Lf0 = self._initial_task_cholesky(Ys, noise0)
+        theta0 = _pack_multitask(ls0, Lf0, noise0)
+
+        theta = (self._optimise(theta0, Xs, Ys, lsb, snb, n_init, max_iter, rng)
+                 if self.optimize else theta0)
+        ls, Lf, noise = _unpack_multitask(theta, p, m)
+        Kf = Lf @ Lf.T
+        route, factors, P, logdet = self._condition(Xs, Ys, ls, Kf, noise)
+        self._route = route
+        self._factors: tuple[Any, ...] | np.ndarray = factors
+        self._A2 = (P.T @ Kf) ** 2
+        self._X = Xs
+        self.n_features_in_ = p
+        self.n_tasks_ = m
+        self.length_scale_ = ls
+        self.task_cholesky_ = Lf
+        self.task_covariance_ = Kf
+        self.noise_variance_ = noise
+        self.log_marginal_likelihood_ = -(
+            0.5 * float(np.sum(Ys * self._alpha))
+            + 0.5 * (n * float(np.sum(np.log(noise))) + logdet)
+            + 0.5 * n * m * _LOG_2PI)
+        return self
+
+    def _initial_task_cholesky(self, Ys: np.ndarray, noise0: np.ndarray) -> np.ndarray:
+        """Cholesky factor of the starting ``K^f``: given, or the targets' correlation."""
+        m = Ys.shape[1]
         if self.task_covariance is None:
             R = np.atleast_2d(np.corrcoef(Ys, rowvar=False)) if m > 1 else np.ones((1, 1))
             R = np.nan_to_num(R, nan=0.0)
@@ -451,34 +489,44 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
             if not np.allclose(Kf0, Kf0.T):
                 raise ValueError("task_covariance must be symmetric")
         try:
-            Lf0 = cholesky(Kf0, lower=True)
+            return cholesky(Kf0, lower=True)
         except np.linalg.LinAlgError:
             raise ValueError("task_covariance must be positive definite") from None
-        theta0 = _pack_multitask(ls0, Lf0, noise0)
 
-        if self.optimize:
-            n_tri = m * (m + 1) // 2
-            bounds = ([tuple(np.log(lsb))] * p + [(None, None)] * n_tri
-                      + [tuple(np.log(snb))] * m)
-            lo = np.array([-np.inf if b[0] is None else b[0] for b in bounds])
-            hi = np.array([np.inf if b[1] is None else b[1] for b in bounds])
-            theta0 = np.clip(theta0, lo, hi)
-            # length scales and noises drawn log-uniformly in their bounds; the
-            # Cholesky factor of K^f (unbounded) starts from its initial value
-            starts = _restart_starts(theta0, lo, hi, n_restarts, rng)
-            with single_blas_thread():  # many small factorisations: one thread is faster
-                theta, _ = _minimise(multitask_neg_log_marginal_likelihood, starts, bounds,
-                                     max_iter, (Xs, Ys))
-        else:
-            theta = theta0
-        ls, Lf, noise = _unpack_multitask(theta, p, m)
-        Kf = Lf @ Lf.T
-        # conditioning (see _conditioning_route): from four tasks on, one band
-        # reduction of K^x serves all m blocks of the rotated task basis
-        # (_band_factors); with fewer tasks, m Cholesky factorisations of the
-        # blocks (_rotated_cholesky); without the band reduction, the
-        # eigendecomposition of eq-mt-eig from ten tasks on
+    def _optimise(self, theta0: np.ndarray, Xs: np.ndarray, Ys: np.ndarray,
+                  lsb: tuple[float, float], snb: tuple[float, float], n_init: int,
+                  max_iter: int, rng: np.random.Generator) -> np.ndarray:
+        """The hyperparameters of the best of ``n_init`` L-BFGS-B runs, eqs. (12)-(14)."""
+        p, m = Xs.shape[1], Ys.shape[1]
+        n_tri = m * (m + 1) // 2
+        bounds = ([tuple(np.log(lsb))] * p + [(None, None)] * n_tri
+                  + [tuple(np.log(snb))] * m)
+        lo = np.array([-np.inf if b[0] is None else b[0] for b in bounds])
+        hi = np.array([np.inf if b[1] is None else b[1] for b in bounds])
+        theta0 = np.clip(theta0, lo, hi)
+        # length scales and noises drawn log-uniformly in their bounds; the
+        # Cholesky factor of K^f (unbounded) starts from its initial value
+        starts = _restart_starts(theta0, lo, hi, n_init, rng)
+        with single_blas_thread():  # many small factorisations: one thread is faster
+            theta, _ = _minimise(multitask_neg_log_marginal_likelihood, starts, bounds,
+                                 max_iter, (Xs, Ys))
+        return theta
+
+    def _condition(self, Xs: np.ndarray, Ys: np.ndarray, ls: np.ndarray, Kf: np.ndarray,
+                   noise: np.ndarray) -> tuple[str, Any, np.ndarray, float]:
+        """Factor ``C`` at the final hyperparameters and set ``self._alpha = C^-1 y``.
+
+        Returns the route, its factors (what :meth:`predict` needs), the
+        task rotation ``P`` and ``log |C|`` less the noise part. From four
+        tasks on, one band reduction of ``K^x`` serves all ``m`` blocks of the
+        rotated task basis (:func:`_band_factors`); with fewer tasks, ``m``
+        Cholesky factorisations of the blocks (:func:`_rotated_cholesky`);
+        without the band reduction, the eigendecomposition of eq-mt-eig from
+        ten tasks on (see :func:`_conditioning_route`).
+        """
+        n, m = Xs.shape[0], Ys.shape[1]
         route = _conditioning_route(n, m)
+        factors: tuple[Any, ...] | np.ndarray   # what predict needs of the route's factors
         with single_blas_thread():
             Kx = se_ard(Xs, Xs, ls)
             if route == "band":
@@ -498,20 +546,7 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
                     Kx, Kf, noise, Ys, n_workers=_n_workers(m * n ** 3 / 3))
                 self._alpha = beta @ P.T
             del Kx
-        self._route, self._factors = route, factors
-        self._A2 = (P.T @ Kf) ** 2
-        self._X = Xs
-        self.n_features_in_ = p
-        self.n_tasks_ = m
-        self.length_scale_ = ls
-        self.task_cholesky_ = Lf
-        self.task_covariance_ = Kf
-        self.noise_variance_ = noise
-        self.log_marginal_likelihood_ = -(
-            0.5 * float(np.sum(Ys * self._alpha))
-            + 0.5 * (n * float(np.sum(np.log(noise))) + logdet)
-            + 0.5 * n * m * _LOG_2PI)
-        return self
+        return route, factors, P, float(logdet)
 
     @property
     def task_correlation_(self) -> np.ndarray:
@@ -520,7 +555,16 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
         d = np.sqrt(np.diag(self.task_covariance_))
         return self.task_covariance_ / np.outer(d, d)
 
-    def predict(self, X: Any, return_std: bool = False):
+    @overload
+    def predict(self, X: Any, return_std: Literal[False] = ...) -> np.ndarray: ...
+    @overload
+    def predict(self, X: Any, return_std: Literal[True]
+                ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def predict(self, X: Any, return_std: bool = ...
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
+    def predict(self, X: Any, return_std: bool = False
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Posterior mean (and std) of every task's latent function, eq. (15).
 
         Parameters
@@ -563,7 +607,7 @@ class MultiTaskGP(SaveLoadMixin, RegressorMixin, BaseEstimator):
             # thread each, side by side on as many Python threads as the
             # caller lets BLAS use
             A, tau, factors = self._factors
-            edges = list(range(0, n_test, _TEST_PIECE)) + [n_test]
+            edges: list[int] | np.ndarray = list(range(0, n_test, _TEST_PIECE)) + [n_test]
             n_pieces = len(edges) - 1
             n_workers = _n_workers(2.0 * n * n * n_test)
             V = np.empty((n, n_test), order="F")

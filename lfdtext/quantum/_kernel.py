@@ -78,6 +78,7 @@ Robotics* 28(6), 1371-1381.
 from __future__ import annotations
 
 import math
+from typing import Any, Callable
 
 import numpy as np
 
@@ -864,7 +865,7 @@ _NODES = tuple(np.array(v) for v in (_POLE_RE, _POLE_IM, _WEIGHT_RE, _WEIGHT_IM)
 _ZR, _ZI, _WR, _WI = _NODES
 
 
-def _compile(cache: bool = True):
+def _compile(cache: bool = True) -> Callable[..., Any]:
     """``_rows`` compiled by numba; cached on disk when ``cache`` and a
     writable cache directory exists (numba looks beside this file, then in
     the user's cache directory), compiled in memory otherwise."""
@@ -887,7 +888,7 @@ def _compile(cache: bool = True):
             if name in _INLINED or counted:
                 g[name] = numba.njit(inline="always", **opts)(stage)
             else:
-                g[name] = numba.njit(_nrt=False, **opts)(stage)
+                g[name] = numba.njit(_nrt=False, **opts)(stage)  # type: ignore[call-overload]
         return numba.njit(_SIGNATURE, **opts)(_rows)
 
     def build_any(on_disk):
@@ -906,7 +907,7 @@ def _compile(cache: bool = True):
     return build_any(False)
 
 
-def kernel():
+def kernel() -> Callable[..., Any] | None:
     """The compiled row solver, or ``None`` when numba is not installed."""
     global _COMPILED, _TRIED
     if not _TRIED:
@@ -918,7 +919,8 @@ def kernel():
     return _COMPILED
 
 
-def responsibilities(s: np.ndarray, gamma: float):
+def responsibilities(s: np.ndarray, gamma: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Responsibilities (N, K), ``log tr exp`` (N,) and a failure flag (N,) for
     rows ``s`` with maximum 0 and ``gamma > 0``, or ``None`` without numba."""
     fn = kernel()

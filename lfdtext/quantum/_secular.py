@@ -382,7 +382,9 @@ def _fast_interior_roots(pT: np.ndarray, gamma: float, rows: np.ndarray, gap: np
     lw0 = log_w_hi + (org - hi_v)         # log weight of org + sg * y, less sg * y
     lwmax = log_w_hi.copy()               # proven upper bound of the log weight
     out, negl = np.empty(r_count), np.zeros(r_count, bool)
-    idx, D, gone = None, None, None
+    idx: np.ndarray | None = None          # the rows still iterated (None: all)
+    D: np.ndarray | None = None            # their pole offsets, set with idx
+    gone: np.ndarray | None = None
     for it in range(_FAST_MAX_ITER):
         if it:
             t = D - sg * y                # (K, m): one root per column
@@ -410,7 +412,7 @@ def _fast_interior_roots(pT: np.ndarray, gamma: float, rows: np.ndarray, gap: np
             break
         if D is None or 2 * n_done >= y.size:   # drop the converged roots
             keep = np.flatnonzero(~done)
-            if idx is None:
+            if idx is None or D is None:  # (both None until the first drop)
                 out[:] = y
                 if gone is not None:
                     negl[:] = gone

@@ -15,7 +15,7 @@ Robotics* 28(6), 1371-1381.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -55,13 +55,30 @@ class QGMM(BaseMixture):
 
     Parameters
     ----------
-    n_components : int
+    n_components : int, default 8
+        The default of :class:`lfdtext.mixture.GMM`, so that the quantum and
+        the classical model compare at equal ``K`` by default. No measurement
+        singles out another value: on the letters2d demonstrations of G, S
+        and C (time to position, each demonstration held out in turn) QGMR
+        training with ``gamma=2`` ends with one effective component for every
+        K in 4-12 (held-out RMS 0.2221, 0.1627 and 0.2038, those of a single
+        Gaussian), the collapse the chapter describes.
     gamma : float, default 2.0
         Off-diagonal entry of the density-matrix exponent (the paper's value
         is 2).
-    n_init, max_iter, tol, reg_covar, init, random_state
-        As for :class:`lfdtext.mixture.GMM` (same initialisation, same stopping rule,
-        applied to the mean of log (23) per sample).
+    n_init : int, default 1
+        Training runs from different initialisations (at least 1); the one
+        of highest final score (23) is kept.
+    max_iter : int, default 100
+        Maximum iterations of (24)-(27) per run.
+    tol : float, default 1e-6
+        Training stops when the mean of log (23) per sample changes by less.
+    reg_covar : float, default 1e-6
+        Added to the diagonal of every covariance.
+    init : {"kmeans++", "kmeans", "random"}, default "kmeans++"
+        First responsibilities, as for :class:`lfdtext.mixture.GMM`.
+    random_state : None, int or numpy.random.Generator
+        Seed of the initialisation.
 
     Attributes
     ----------
@@ -86,9 +103,10 @@ class QGMM(BaseMixture):
     :meth:`aic` refuse (see there).
     """
 
-    def __init__(self, n_components: int, *, gamma: float = 2.0, n_init: int = 1,
+    def __init__(self, n_components: int = 8, *, gamma: float = 2.0, n_init: int = 1,
                  max_iter: int = 100, tol: float = 1e-6, reg_covar: float = 1e-6,
-                 init: str = "kmeans++", random_state: Any = None) -> None:
+                 init: str = "kmeans++",
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.n_components = n_components
         self.gamma = gamma
         self.n_init = n_init
@@ -269,12 +287,34 @@ class QGMR(GMR):
 
     Parameters
     ----------
-    n_components : int
+    n_components : int, default 8
+        The default of :class:`lfdtext.mixture.GMM`, so that the quantum and
+        the classical model compare at equal ``K`` by default. No measurement
+        singles out another value: on the letters2d demonstrations of G, S
+        and C (time to position, each demonstration held out in turn) QGMR
+        training with ``gamma=2`` ends with one effective component for every
+        K in 4-12 (held-out RMS 0.2221, 0.1627 and 0.2038, those of a single
+        Gaussian), the collapse the chapter describes.
     gamma : float, default 2.0
         Off-diagonal coupling used both in training (27) and in prediction
         (33).
-    n_init, max_iter, tol, reg_covar, init, random_state
-        Passed to :class:`QGMM` when fitting the joint model.
+    n_init : int, default 1
+        EM runs from different initialisations (at least 1); the best is
+        kept. Passed to :class:`QGMM` when fitting the joint model.
+    max_iter : int, default 100
+        Maximum EM iterations per run. Passed to :class:`QGMM` when fitting the
+        joint model.
+    tol : float, default 1e-6
+        Convergence threshold on the mean log-likelihood per sample. Passed
+        to :class:`QGMM` when fitting the joint model.
+    reg_covar : float, default 1e-6
+        Added to the diagonal of every covariance. Passed to :class:`QGMM` when
+        fitting the joint model.
+    init : {"kmeans++", "kmeans", "random"}, default "kmeans++"
+        First responsibilities. Passed to :class:`QGMM` when fitting the joint model.
+    random_state : None, int or numpy.random.Generator
+        Seed of the initialisation. Passed to :class:`QGMM` when fitting the joint
+        model.
     cov_type : {"phi2", "exact"}, default "phi2"
         ``"phi2"`` is the paper's (30); ``"exact"`` the covariance of the
         mixture ``sum_k phi_k N(m_k(x), S_k)``.
@@ -287,9 +327,10 @@ class QGMR(GMR):
     Others as for :class:`lfdtext.gmr.GMR`.
     """
 
-    def __init__(self, n_components: int, *, gamma: float = 2.0, n_init: int = 1,
+    def __init__(self, n_components: int = 8, *, gamma: float = 2.0, n_init: int = 1,
                  max_iter: int = 100, tol: float = 1e-6, reg_covar: float = 1e-6,
-                 init: str = "kmeans++", random_state: Any = None,
+                 init: str = "kmeans++",
+                 random_state: int | np.random.Generator | None = None,
                  cov_type: str = "phi2") -> None:
         super().__init__(n_components, n_init=n_init, max_iter=max_iter, tol=tol,
                          reg_covar=reg_covar, init=init, random_state=random_state,
@@ -313,7 +354,7 @@ class QGMR(GMR):
         return super().fit(X, Y)
 
     @classmethod
-    def from_gmm(cls, gmm: BaseMixture, in_idx: Any, out_idx: Any, *,  # type: ignore[override]
+    def from_gmm(cls, gmm: BaseMixture, in_dims: Any, out_dims: Any, *,
                  gamma: float = 2.0, cov_type: str = "phi2") -> "QGMR":
         """A QGMR from an existing GMM or QGMM (e.g. one fitted by classical EM).
 
@@ -321,7 +362,7 @@ class QGMR(GMR):
         ----------
         gmm : GMM or QGMM
             Copied; its parameters are used as they are.
-        in_idx, out_idx : sequence of int
+        in_dims, out_dims : sequence of int
             Input and output dimensions, as for :meth:`lfdtext.gmr.GMR.from_gmm`.
         gamma : float, default 2.0
             Coupling of the prediction weights (33).
@@ -332,7 +373,7 @@ class QGMR(GMR):
         QGMR
         """
         g = check_float(gamma, "gamma")
-        model = super().from_gmm(gmm, in_idx, out_idx, cov_type=cov_type)
+        model = super().from_gmm(gmm, in_dims, out_dims, cov_type=cov_type)
         model.gamma = g
         return model
 
@@ -358,6 +399,14 @@ class QGMR(GMR):
         with np.errstate(divide="ignore"):
             return np.log(self._weights(X))
 
+    @overload
+    def predict(self, X: Any, return_cov: Literal[False] = ...) -> np.ndarray: ...
+    @overload
+    def predict(self, X: Any, return_cov: Literal[True]
+                ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def predict(self, X: Any, return_cov: bool = ...
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def predict(self, X: Any, return_cov: bool = False
                 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Conditional mean (and covariance) with the quantum weights (33).
@@ -374,6 +423,14 @@ class QGMR(GMR):
         check_finite_result(out, "X", Xa)
         return out
 
+    @overload
+    def predict_one(self, x: Any, return_cov: Literal[False] = ...) -> np.ndarray: ...
+    @overload
+    def predict_one(self, x: Any, return_cov: Literal[True]
+                    ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def predict_one(self, x: Any, return_cov: bool = ...
+                    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def predict_one(self, x: Any, return_cov: bool = False
                     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Prediction for a single input point (see :meth:`lfdtext.gmr.GMR.predict_one`)."""

@@ -1,11 +1,14 @@
-"""Self-contained meshcat animations of the arm, for the book's pages.
+"""Offline meshcat animations of the arm, for the book's pages.
 
-:func:`animate` turns a joint trajectory into a single HTML file: the iiwa's
-visual meshes, one animation keyframe per displayed frame, an optional "ink"
-trace of the pen tip that appears as the pen moves, the writing pad and any
-extra reference lines. Everything (the viewer's JavaScript and the meshes) is
-embedded in the file, so it plays offline when opened or when a book page
-shows it in an ``<iframe>`` (:func:`embed`).
+:func:`animate` turns a joint trajectory into an HTML file: the iiwa's
+visual meshes (their light copies, :func:`light_mesh`), one animation
+keyframe per displayed frame, an optional "ink" trace of the pen tip that
+appears as the pen moves, the writing pad, a floor under the robot and any
+extra reference lines, seen by default from a camera framed on the pad
+(:func:`camera_view`). The scene is embedded in the file; meshcat's viewer
+script is shared by all pages of a folder (:func:`write_viewer_script`), so
+a page plays offline when opened from disk or when a book page shows it in
+an ``<iframe>`` (:func:`embed`), and weighs 0.5-1.3 MB instead of 2.2-3.3 MB.
 
 meshcat builds the scene in a server process; :func:`meshcat_visualizer`
 starts one and always stops it again, also when building the scene fails, so
@@ -13,10 +16,13 @@ no ``meshcat-server`` outlives a notebook run.
 """
 from __future__ import annotations
 
+import base64
 import contextlib
 import html
 import io
+import json
 import os
+import re
 import warnings
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -24,14 +30,16 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from lfdtext._extras import require
+from lfdtext.persistence import atomic_write
 from lfdtext.validation import check_array, check_float, check_int
 
 pin = require("pinocchio", "robot")   # ImportErrors naming the extra if missing
 with warnings.catch_warnings():  # meshcat's server module raises a DeprecationWarning on import
     warnings.simplefilter("ignore", DeprecationWarning)
-    meshcat = require("meshcat", "robot")
+    require("meshcat", "robot")
     import meshcat.animation
     import meshcat.geometry as mg
+    import umsgpack   # meshcat's message format (one of its dependencies)
 
 __all__ = [
     "meshcat_visualizer",
@@ -40,12 +48,20 @@ __all__ = [
     "animation_dir",
     "embed",
     "keyframe_indices",
+    "camera_view",
+    "light_mesh",
+    "write_viewer_script",
 ]
 
 #: Colour of the ink trace (dark blue), the pad and the reference lines.
 INK_COLOR = 0x1B2A80
 PAD_COLOR = 0xF4F1E8
 LINE_COLOR = 0xD62728
+FLOOR_COLOR = 0xE6E6E6
+GRID_COLOR = 0xAAAAAA
+#: Side (m) of the floor drawn under the robot, and its grid spacing (m).
+FLOOR_SIZE = 2.4
+FLOOR_GRID = 0.1
 
 
 # --------------------------------------------------------------------------
@@ -141,6 +157,20 @@ def _rgb_hex(rgba: Sequence[float]) -> int:
     return (r << 16) | (g << 8) | b
 
 
+def light_mesh(mesh_path: str | os.PathLike) -> Path:
+    """The light copy of a visual mesh, if there is one, else the mesh itself.
+
+    A mesh ``FOLDER/NAME.obj`` has its light copy at ``FOLDER_light/NAME.obj``
+    (for the iiwa: ``data/robots/kuka_iiwa/meshes_light``, made from the
+    originals by ``data/robots/decimate_meshes.py``: 30 % of the triangles,
+    14,757 -> 4,423 in all, positions to 0.1 mm, 889 kB -> 257 kB of OBJ text).
+    The pages embed the meshes, so this is most of a page's weight.
+    """
+    path = Path(mesh_path)
+    light = path.parent.with_name(path.parent.name + "_light") / path.name
+    return light if light.is_file() else path
+
+
 def _geometry(gobj: Any) -> tuple[Any, np.ndarray]:
     """A meshcat geometry for a pinocchio GeometryObject, and its 4x4 local transform."""
 
@@ -149,7 +179,7 @@ def _geometry(gobj: Any) -> tuple[Any, np.ndarray]:
     local[:3, :3] = np.diag(np.asarray(getattr(gobj, "meshScale", np.ones(3)), dtype=float))
     suffix = Path(mesh_path).suffix.lower()
     if suffix == ".obj":
-        return mg.ObjMeshGeometry.from_file(mesh_path), local
+        return mg.ObjMeshGeometry.from_file(str(light_mesh(mesh_path))), local
     if suffix == ".stl":
         return mg.StlMeshGeometry.from_file(mesh_path), local
     if suffix == ".dae":
@@ -249,7 +279,7 @@ def animate(
     ink_width: float = 0.006,
     max_ink_pieces: int = 240,
     target: Any = None,
-    camera_offset: Sequence[float] = (0.35, -0.85, 0.6),
+    camera_offset: Sequence[float] | None = None,
     show_gui: bool = False,
 ) -> Path:
     """Write a self-contained HTML page that plays the arm following ``q``.
@@ -290,12 +320,27 @@ def animate(
     max_ink_pieces : int, default 240
         Upper bound on the separately appearing pieces of ink.
     target : array_like of shape (3,), optional
-        Point the camera looks at (default: halfway between the middle of the
-        traced path and the robot's shoulder).
-    camera_offset : sequence of 3 float, default (0.35, -0.85, 0.6)
-        Camera position relative to ``target``, in world axes (m).
+        Point the camera looks at and orbits about. Default: the centre of
+        the ``pad``; without a pad, halfway between the middle of the traced
+        path and the robot's shoulder.
+    camera_offset : sequence of 3 float, optional
+        Camera position relative to ``target``, in world axes (m). Default:
+        with a pad, :func:`camera_view`'s framing of the pad (the characters
+        legible at the default view); without one, ``(0.35, -0.85, 0.6)``.
     show_gui : bool, default False
-        Keep meshcat's control panel open (play/pause/time scrubber).
+        Keep meshcat's control panel open (play/pause/time scrubber). Closed,
+        it is a bar at the top right; the ``title`` sits at the bottom left,
+        so neither covers the other at any width.
+
+    Notes
+    -----
+    The page loads meshcat's viewer from ``meshcat-viewer.js`` beside it
+    (written there once by :func:`write_viewer_script`, with its licence
+    notes), so the 0.85 MB script is not repeated in every page; the page
+    still works offline, from ``file://`` as from the built book. The
+    keyframes are stored in single precision (float32: 0.1 µm at 1 m), the
+    meshes are the light copies of :func:`light_mesh`. Together the book's six
+    pages weigh 0.49-1.25 MB instead of 2.2-3.3 MB (the 63-s poem is the largest).
 
     Returns
     -------
@@ -317,9 +362,6 @@ def animate(
     max_ink_pieces = check_int(max_ink_pieces, "max_ink_pieces", minimum=1)
     if repetitions is not None:
         repetitions = check_int(repetitions, "repetitions", minimum=1)
-    camera_offset = check_array(camera_offset, "camera_offset", ndim=1)
-    if camera_offset.shape != (3,):
-        raise ValueError(f"camera_offset must hold 3 numbers, got shape {camera_offset.shape}")
     if trace and not model.existFrame(trace_frame):
         raise ValueError(f"trace_frame {trace_frame!r} is not a frame of arm.model")
     lines = [check_array(line, f"extra_lines[{i}]", ndim=2, n_columns=3, min_rows=2)
@@ -328,17 +370,17 @@ def animate(
 
     idx, fps = keyframe_indices(q.shape[0], dt, max_fps)
     placements = _placements(model, vmodel, q, idx)
-    tip, target = _trace_and_target(arm, q, trace or target is None, trace_frame, target)
+    tip, target = _trace_and_target(arm, q, trace or target is None, trace_frame, target,
+                                    has_pad=pad is not None)
 
     anim = meshcat.animation.Animation(default_framerate=fps)
     with meshcat_visualizer() as vis:
+        view = camera_view(pad=pad, target=target, camera_offset=camera_offset,
+                           grid_height=_base_height(vmodel, placements[0]))
         root = vis["lfd"]
-        # orbit about the target: shift the scene (and the floor grid) by -target
-        shift = np.eye(4)
-        shift[:3, 3] = -target
-        root.set_transform(shift)
-        vis["/Grid"].set_transform(shift)
+        vis["/Grid"].set_property("visible", False)   # replaced by a floor under the robot
         vis["/Axes"].set_property("visible", False)
+        _add_floor(root, view)
         _add_links(root, vmodel, placements, anim)
         # a pen, when the model has a tool frame but no geometry for it
         if model.existFrame(trace_frame) and not any(
@@ -352,18 +394,14 @@ def animate(
         if trace and tip is not None:
             _add_ink(root, anim, tip, idx, pad, contact_tolerance=contact_tolerance,
                      ink_width=ink_width, max_ink_pieces=max_ink_pieces)
-
-        offset = np.asarray(camera_offset, dtype=float)
-        # the camera lives in meshcat's y-up frame: world (x, y, z) -> (x, z, -y)
-        vis["/Cameras/default/rotated/<object>"].set_property(
-            "position", [float(offset[0]), float(offset[2]), float(-offset[1])])
         vis.set_animation(anim, play=True,
                           repetitions=10**9 if repetitions is None else repetitions)
         page = vis.static_html()
 
-    page = _finish_page(page, title=title, show_gui=show_gui)
+    page = _finish_page(page, title=title, show_gui=show_gui, view=view)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(page, encoding="utf-8")
+    write_viewer_script(path.parent)
+    atomic_write(path, lambda fh: fh.write(page.encode("utf-8")))
     return path
 
 
@@ -381,13 +419,16 @@ def _placements(model: Any, vmodel: Any, q: np.ndarray, idx: np.ndarray) -> np.n
 
 
 def _trace_and_target(arm: Any, q: np.ndarray, need_tip: bool, trace_frame: str,
-                      target: Any) -> tuple[np.ndarray | None, np.ndarray]:
+                      target: Any, has_pad: bool = False) -> tuple[np.ndarray | None, Any]:
     """The path of ``trace_frame`` (if asked for and the frame exists) and the
-    checked camera target (default: halfway between the middle of the traced
-    path and the robot's shoulder)."""
+    checked camera target (default without a pad: halfway between the middle
+    of the traced path and the robot's shoulder; with a pad ``None``, for
+    :func:`camera_view` to put at the pad's centre)."""
     tip = None
     if need_tip and arm.model.existFrame(trace_frame):
         tip = np.asarray(arm.forward_kinematics(q, frame=trace_frame)[0], dtype=float)
+    if target is None and has_pad:
+        return tip, None
     if target is None:
         shoulder = np.array([0.0, 0.0, 0.5])
         centre = 0.5 * (tip.min(0) + tip.max(0)) if tip is not None else np.array([0.5, 0.0, 0.3])
@@ -411,6 +452,27 @@ def _add_links(root: Any, vmodel: Any, placements: np.ndarray, anim: Any) -> Non
         for f in range(placements.shape[0]):
             with anim.at_frame(node, f) as frame:
                 frame.set_transform(placements[f, g])
+
+
+def _add_floor(root: Any, view: dict) -> None:
+    """A light floor with a 10-cm grid at the foot of the base, ``FLOOR_SIZE``
+    square, centred halfway between the base (the world origin) and the target."""
+    z = view["grid_height"]
+    centre = 0.5 * np.asarray(view["target"][:2], dtype=float)
+    half = 0.5 * FLOOR_SIZE
+    T = np.eye(4)
+    T[:3, 3] = [centre[0], centre[1], z - 0.001]
+    root["floor"]["board"].set_object(mg.Box([FLOOR_SIZE, FLOOR_SIZE, 0.002]),
+                                      mg.MeshLambertMaterial(color=FLOOR_COLOR))
+    root["floor"]["board"].set_transform(T)
+    ticks = np.arange(-half, half + 1e-9, FLOOR_GRID)
+    ends = []
+    for t in ticks:
+        ends += [[t, -half], [t, half], [-half, t], [half, t]]
+    ends = np.asarray(ends) + centre
+    pts = np.column_stack([ends, np.full(len(ends), z + 0.0005)])
+    root["floor"]["grid"].set_object(mg.LineSegments(
+        mg.PointsGeometry(pts.T.astype(np.float32)), mg.LineBasicMaterial(color=GRID_COLOR)))
 
 
 def _add_pad(root: Any, pad: Any) -> None:
@@ -443,14 +505,11 @@ def _add_ink(root: Any, anim: Any, tip: np.ndarray, idx: np.ndarray, pad: Any, *
     n_pieces = min(max_ink_pieces, n_frames - 1)
     chunk = np.unique(np.round(np.linspace(0, n_frames - 1, n_pieces + 1)).astype(int))
     bounds = idx[chunk]
-    rgb = np.array([[(INK_COLOR >> 16) & 255, (INK_COLOR >> 8) & 255, INK_COLOR & 255]],
-                   dtype=np.float32) / 255
     for k, dots in _ink_pieces(tip + lift, touching, bounds, 0.35 * ink_width):
         node = root["ink"][f"piece_{k:04d}"]
-        colours = np.tile(rgb, (dots.shape[0], 1))
         node["dots"].set_object(
-            mg.Points(mg.PointsGeometry(dots.T.astype(np.float32), colours.T),
-                      mg.PointsMaterial(size=ink_width, color=INK_COLOR)))
+            mg.Points(mg.PointsGeometry(dots.T.astype(np.float32)),
+                      _OneColourPoints(size=ink_width, color=INK_COLOR)))
         appear = float(chunk[k + 1])
         with anim.at_frame(node, 0) as frame:
             frame.set_property("visible", "boolean", False)
@@ -459,6 +518,15 @@ def _add_ink(root: Any, anim: Any, tip: np.ndarray, idx: np.ndarray, pad: Any, *
         if appear < last:
             with anim.at_frame(node, last) as frame:
                 frame.set_property("visible", "boolean", True)
+
+
+class _OneColourPoints(mg.PointsMaterial):
+    """Points all of the material's colour: no per-point colours to embed."""
+
+    def lower(self, object_data: Any) -> dict:
+        data = super().lower(object_data)
+        data["vertexColors"] = False
+        return data
 
 
 def _add_pen(vis: Any, root: Any, model: Any, q: np.ndarray, idx: np.ndarray,
@@ -487,21 +555,175 @@ def _add_pen(vis: Any, root: Any, model: Any, q: np.ndarray, idx: np.ndarray,
             node.set_transform(_matrix(data.oMi[joint]))
 
 
-def _finish_page(page: str, *, title: str | None, show_gui: bool) -> str:
-    """Add a caption and (unless asked) fold meshcat's control panel away."""
-    extra = []
-    if not show_gui:
-        extra.append("<script>try { viewer.gui.close(); } catch (e) {}</script>")
+def _finish_page(page: str, *, title: str | None, show_gui: bool, view: dict) -> str:
+    """The server's page made light and framed: the viewer script loaded from
+    :data:`VIEWER_SCRIPT` beside the page, keyframes in single precision, the
+    camera of ``view``, the title at the bottom left, the controls folded."""
+    source = _viewer_source()
+    i = page.find(source)
+    start, end = page.rfind("<script>", 0, i), page.find("</script>", i + len(source))
+    if i < 0 or start < 0 or end < 0:
+        raise RuntimeError("meshcat's static page no longer inlines its viewer script; "
+                           "lfdtext.robot.animation does not know this meshcat version")
+    page = (page[:start] + f'<script src="{VIEWER_SCRIPT}"></script>'
+            + page[end + len("</script>"):])
+    page = _BLOB.sub(_single_precision_animation, page)
+    extra = [f'<script type="application/json" id="lfd-view">{json.dumps(view)}</script>',
+             _CAMERA_JS, f"<script>try {{ viewer.gui.{'open' if show_gui else 'close'}(); }}"
+             " catch (e) {}</script>"]
     if title:
         extra.append(
-            '<div style="position:absolute;top:8px;left:10px;font:14px sans-serif;'
-            'color:#222;background:rgba(255,255,255,0.75);padding:2px 6px;'
-            f'border-radius:3px;pointer-events:none">{html.escape(title)}</div>')
+            '<div id="lfd-title" style="position:absolute;bottom:8px;left:10px;'
+            'max-width:calc(100% - 32px);font:14px sans-serif;color:#222;'
+            'background:rgba(255,255,255,0.8);padding:2px 6px;border-radius:3px;'
+            f'pointer-events:none">{html.escape(title)}</div>')
     marker = "</body>"
     i = page.rfind(marker)
     if i < 0:
         return page + "\n".join(extra)
     return page[:i] + "\n".join(extra) + "\n" + page[i:]
+
+
+_BLOB = re.compile(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"')
+
+#: Sets the default camera from the page's ``lfd-view`` record (world axes,
+#: z up); meshcat's camera and orbit controls work in three.js axes (y up).
+_CAMERA_JS = """<script>
+(function () {
+  var v = JSON.parse(document.getElementById("lfd-view").textContent);
+  var t = v.target, c = v.camera;
+  viewer.controls.target.set(t[0], t[2], -t[1]);
+  viewer.camera.position.set(c[0], c[2], -c[1]);
+  viewer.controls.update();
+  viewer.set_dirty();
+})();
+</script>"""
+
+
+def _single_precision_animation(match: re.Match) -> str:
+    """A ``set_animation`` command re-packed with float32 numbers (the others as they are)."""
+    data = base64.b64decode(match.group(1))
+    command = umsgpack.unpackb(data)
+    if command.get("type") != "set_animation":
+        return match.group(0)
+    packed = umsgpack.packb(command, force_float_precision="single")
+    return f'data:application/octet-binary;base64,{base64.b64encode(packed).decode("ascii")}"'
+
+
+# --------------------------------------------------------------------------
+# framing and the shared viewer script
+# --------------------------------------------------------------------------
+#: Direction from the pad's centre to the default camera, in the pad's frame
+#: (writing direction u, up the page v, the pad's normal n): above the page,
+#: on the side where lines begin and a little beyond the page's head, so the
+#: arm, which reaches the pad from its foot, hides none of the writing (seen
+#: from the foot, the writer's view, the forearm covers the page).
+PAD_VIEW_DIRECTION = (-0.6, 0.35, 0.72)
+#: Camera distance of the default view, in pad diagonals.
+PAD_VIEW_DISTANCE = 1.6
+#: Camera offset of the default view without a pad (world axes, m).
+DEFAULT_CAMERA_OFFSET = (0.35, -0.85, 0.6)
+#: File name of the shared viewer script, written beside the pages.
+VIEWER_SCRIPT = "meshcat-viewer.js"
+
+
+def camera_view(pad: Any = None, target: Any = None, camera_offset: Any = None,
+                grid_height: float = 0.0) -> dict:
+    """The default view of an animation: where the camera looks and stands.
+
+    With a ``pad`` the camera looks at the pad's centre from
+    ``PAD_VIEW_DISTANCE`` pad diagonals away along ``PAD_VIEW_DIRECTION``
+    (in the pad's frame), so the written characters face the camera. At
+    1.6 diagonals (0.58 m for the book's A4 pad) the pad fills about a third
+    of a 784 x 520 px frame, the poem's characters (4 cm) span about 20 px,
+    and the wrist, the pen and the base stay in view; this was chosen by
+    looking at screenshots of the poem's page from six directions and
+    distances (the earlier default, 1.1 m from a point halfway between the
+    pad and the shoulder, left them at about 8 px).
+
+    Parameters
+    ----------
+    pad : WritingPad, optional
+    target : array_like of shape (3,), optional
+        Overrides the looked-at point (default: the pad's centre, without a
+        pad (0.25, 0, 0.4)).
+    camera_offset : array_like of shape (3,), optional
+        Camera position relative to ``target`` in world axes (m); default as
+        above, without a pad :data:`DEFAULT_CAMERA_OFFSET`.
+    grid_height : float, default 0
+        Height (m) of the floor grid: the foot of the robot's base.
+
+    Returns
+    -------
+    dict
+        ``target`` and ``camera`` (lists of 3 floats, world axes, z up) and
+        ``grid_height``.
+    """
+    grid_height = check_float(grid_height, "grid_height")
+    if pad is not None:
+        centre, R, width, height = _pad_box(pad)
+    if target is None:
+        target = centre if pad is not None else np.array([0.25, 0.0, 0.4])
+    target = check_array(target, "target", ndim=1)
+    if target.shape != (3,):
+        raise ValueError(f"target must hold 3 numbers, got shape {target.shape}")
+    if camera_offset is None and pad is not None:
+        direction = R @ np.asarray(PAD_VIEW_DIRECTION, dtype=float)
+        camera_offset = (PAD_VIEW_DISTANCE * float(np.hypot(width, height))
+                         * direction / np.linalg.norm(direction))
+    elif camera_offset is None:
+        camera_offset = np.asarray(DEFAULT_CAMERA_OFFSET, dtype=float)
+    camera_offset = check_array(camera_offset, "camera_offset", ndim=1)
+    if camera_offset.shape != (3,):
+        raise ValueError(f"camera_offset must hold 3 numbers, got shape {camera_offset.shape}")
+    return {"target": [float(x) for x in target],
+            "camera": [float(x) for x in target + camera_offset],
+            "grid_height": grid_height}
+
+
+def _base_height(vmodel: Any, placements: np.ndarray) -> float:
+    """Lowest point of the geometry fixed to the world (the robot's base), or 0."""
+    low = []
+    for g, gobj in enumerate(vmodel.geometryObjects):
+        mesh_path = str(getattr(gobj, "meshPath", "") or "")
+        if getattr(gobj, "parentJoint", 0) != 0 or Path(mesh_path).suffix.lower() != ".obj":
+            continue
+        with open(light_mesh(mesh_path), encoding="utf-8") as fh:
+            verts = np.array([line.split()[1:4] for line in fh if line.startswith("v ")],
+                             dtype=float)
+        if verts.size:
+            scaled = verts * np.asarray(getattr(gobj, "meshScale", np.ones(3)), dtype=float)
+            low.append(float((scaled @ placements[g, :3, :3].T + placements[g, :3, 3])[:, 2].min()))
+    return min(low) if low else 0.0
+
+
+def _viewer_source() -> str:
+    return (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(
+        encoding="utf-8")
+
+
+def write_viewer_script(folder: str | os.PathLike) -> Path:
+    """Write meshcat's viewer script (and its licence notes) into ``folder``, once.
+
+    The pages of :func:`animate` load it as ``meshcat-viewer.js`` from their
+    own folder. The file is rewritten only when meshcat's script differs (a
+    new meshcat version), atomically, so pages being opened never see half a file.
+
+    Returns
+    -------
+    pathlib.Path
+        The script's path.
+    """
+    folder = Path(folder)
+    dist = Path(meshcat.__file__).parent / "viewer" / "dist"
+    licence = VIEWER_SCRIPT + ".LICENSE.txt"
+    script = _viewer_source().replace("main.min.js.LICENSE.txt", licence, 1).encode("utf-8")
+    notes = (dist / "main.min.js.LICENSE.txt").read_bytes()
+    for name, content in ((VIEWER_SCRIPT, script), (licence, notes)):
+        out = folder / name
+        if not (out.is_file() and out.read_bytes() == content):
+            atomic_write(out, lambda fh: fh.write(content))   # called before the loop goes on
+    return folder / VIEWER_SCRIPT
 
 
 # --------------------------------------------------------------------------
@@ -524,7 +746,8 @@ def embed(path_or_html: str | os.PathLike, height: int = 480, *, src: str | None
     ----------
     path_or_html : path-like or str
         A file written by :func:`animate`, or an HTML page as a string (shown
-        inline through ``srcdoc``; avoid for pages of several MB).
+        inline through ``srcdoc``). A page of :func:`animate` loads the
+        viewer script from its own folder, so show it by its file.
     height : int, default 480
         Height of the frame in pixels (the width is 100 %).
     src : str, optional

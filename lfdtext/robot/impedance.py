@@ -340,7 +340,7 @@ def _physics_rate(tr: np.ndarray, dt: float, *series: np.ndarray | None
     j = np.clip(np.searchsorted(tr, ts, side="right") - 1, 0, T - 2)
     a = np.clip((ts - tr[j]) / (tr[j + 1] - tr[j]), 0.0, 1.0)
 
-    def lerp(Z):
+    def lerp(Z: np.ndarray) -> np.ndarray:
         shape = (-1,) + (1,) * (Z.ndim - 1)
         return (1 - a).reshape(shape) * Z[j] + a.reshape(shape) * Z[j + 1]
 
@@ -402,7 +402,7 @@ def _run_impedance(sim: MujocoArm, gains: tuple[float, float, float, float], ts:
         q_log[i] = q
         v_log[i] = qd
         tau_log[i] = tau
-        rot_log[i] = np.arcsin(min(np.linalg.norm(e_r), 1.0))
+        rot_log[i] = np.arcsin(min(float(np.linalg.norm(e_r)), 1.0))
         mujoco.mj_step2(m, d)
         if not np.all(np.isfinite(d.qpos)):
             raise RuntimeError(f"simulation diverged at t = {ts[i]:.3f} s; lower the "

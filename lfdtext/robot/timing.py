@@ -33,7 +33,7 @@ import io
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
@@ -143,7 +143,7 @@ def identify_variant(arm: Arm | None = None, *, tol: float = 0.005) -> str:
     d = _joint_distances(arm)
     err = {name: float(np.max(np.abs(d - np.array(v["links"]))))
            for name, v in IIWA_DATASHEET.items()}
-    best = min(err, key=err.get)
+    best = min(err, key=err.__getitem__)
     if err[best] > tol:
         raise ValueError(f"arm's link lengths {np.round(d, 4).tolist()} m match no LBR iiwa "
                          f"variant of the data sheet ({', '.join(IIWA_DATASHEET)})")
@@ -313,6 +313,10 @@ class _Profile:
         return self.h(u), self.h(u, 1) / self.k, self.h(u, 2) / self.k**2
 
 
+#: the timing of one moving piece
+_Timing = _Uniform | _Profile
+
+
 def _speed_profile(cs: CubicSpline, tau: np.ndarray, vm: np.ndarray, am: np.ndarray) -> _Profile:
     """The fastest path speed ``sdot <= 1`` (never faster than planned) within the limits.
 
@@ -376,7 +380,8 @@ def _peak_ratio(cs: CubicSpline, timing: "_Profile", vm: np.ndarray, am: np.ndar
 _SETTLE_TRIES = 8
 
 
-def _piece_ratio(timing, cs: CubicSpline, rate: float, vm: np.ndarray, am: np.ndarray) -> float:
+def _piece_ratio(timing: _Timing, cs: CubicSpline, rate: float, vm: np.ndarray,
+                 am: np.ndarray) -> float:
     """Largest ``|qd| / vm`` or ``sqrt(|qdd| / am)`` at every output sample a piece can get.
 
     A piece's samples are ``i / rate`` from its own start (pieces start on the
@@ -404,8 +409,8 @@ def _uniform_factor(cs: CubicSpline, vm: np.ndarray, am: np.ndarray) -> float:
     return max(1.0, float(np.max(p1 / vm)), float(np.sqrt(np.max(p2 / am))))
 
 
-def _settle(timing, cs: CubicSpline, tau: np.ndarray, rate: float, vm: np.ndarray,
-            am: np.ndarray):
+def _settle(timing: _Timing, cs: CubicSpline, tau: np.ndarray, rate: float, vm: np.ndarray,
+            am: np.ndarray) -> _Timing:
     """The piece's timing slowed until every one of its output samples keeps the limits.
 
     Each piece is checked on its own samples only, so that slowing one piece
@@ -567,6 +572,7 @@ def time_scale(q: Any, dt: float, limits: JointLimits | None = None, *, margin: 
         tau = np.arange(a, b + 1) * dt
         if moving:
             cs = CubicSpline(tau, Q[a:b + 1], axis=0, bc_type="clamped")
+            timing: _Timing
             if method == "uniform":
                 timing = _Uniform(tau[0], tau[-1], _uniform_factor(cs, vm, am))
             else:
@@ -699,7 +705,7 @@ def save_trajectory(path: str | os.PathLike, traj: TimedTrajectory, *,
     header = trajectory_header(traj.q.shape[1], columns)
     path = os.fspath(path)
 
-    def write_csv(fh) -> None:
+    def write_csv(fh: IO[bytes]) -> None:
         text = io.TextIOWrapper(fh, encoding="utf-8", newline="")
         text.write(",".join(header) + "\n")
         write_trajectory_rows(text, traj, columns=columns)

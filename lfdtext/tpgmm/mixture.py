@@ -80,8 +80,16 @@ class TPGMM(SaveLoadMixin, BaseEstimator):
 
     Parameters
     ----------
-    n_components : int
-        Number of components ``K``.
+    n_components : int, default 3
+        Number of components ``K``. The default is the canonical case's
+        choice: the reaching movements of the TP-GMM chapter
+        (:mod:`lfdtext.experiments.tpgmm`, two frames, five data sets of four
+        demonstrations, each demonstration reproduced from the other three),
+        where TP-GMR in the default order (product, then GMR) had the
+        lowest mean held-out RMSE at K = 3: 0.406, 0.350, 0.362, 0.411,
+        0.415, 0.424 for K = 2, 3, 4, 5, 6, 8. (GMR in every frame, then the
+        product, kept improving up to K = 6: 0.345, 0.325, 0.298, 0.285,
+        0.274, 0.280.)
     n_init : int, default 1
         EM runs from different initialisations; the one of highest
         likelihood is kept. With ``init="time"`` the first run starts from
@@ -153,9 +161,9 @@ class TPGMM(SaveLoadMixin, BaseEstimator):
     :math:numref:`eq-tp-world`.
     """
 
-    def __init__(self, n_components: int, *, n_init: int = 1, max_iter: int = 100,
+    def __init__(self, n_components: int = 3, *, n_init: int = 1, max_iter: int = 100,
                  tol: float = 1e-6, reg_covar: float = 1e-6, init: str = "time",
-                 random_state: Any = None) -> None:
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.n_components = n_components
         self.n_init = n_init
         self.max_iter = max_iter
@@ -184,7 +192,9 @@ class TPGMM(SaveLoadMixin, BaseEstimator):
         norm = _logsumexp(lp, axis=1)
         return lp - norm[:, None], float(norm.mean())
 
-    def _em_run(self, Z, lengths, k, rng, init, max_iter, tol, reg, restart=0):
+    def _em_run(self, Z: np.ndarray, lengths: list[int], k: int, rng: np.random.Generator,
+                init: str, max_iter: int, tol: float, reg: float, restart: int = 0
+                ) -> tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray], int, bool]:
         resp = self._initial_responsibilities(Z, lengths, k, rng, init, restart)
         params = _m_step(Z, resp, reg)
         log_resp, ll = self._e_step(Z, *params)
@@ -232,11 +242,12 @@ class TPGMM(SaveLoadMixin, BaseEstimator):
                              f"({min(lengths)} steps), got {k}; for samples that are not "
                              f"sequences use init='kmeans++'")
         rng = check_random_state(self.random_state)
-        best = None
+        best: tuple[float, tuple[np.ndarray, np.ndarray, np.ndarray], int, bool] | None = None
         for restart in range(n_init):
             run = self._em_run(Z, lengths, k, rng, self.init, max_iter, tol, reg, restart)
             if best is None or run[0] > best[0]:
                 best = run
+        assert best is not None
         ll, (weights, means, covs), n_iter, converged = best
         self._set_parameters(weights, means, covs)
         self.n_iter_ = int(n_iter)
@@ -247,7 +258,7 @@ class TPGMM(SaveLoadMixin, BaseEstimator):
                           "increase max_iter or tol", ConvergenceWarning, stacklevel=2)
         return self
 
-    def _set_parameters(self, weights, means, covs) -> None:
+    def _set_parameters(self, weights: np.ndarray, means: np.ndarray, covs: np.ndarray) -> None:
         self.weights_ = np.array(weights, dtype=np.float64)
         self.means_ = np.array(means, dtype=np.float64)
         self.covariances_ = np.array(covs, dtype=np.float64)
@@ -324,7 +335,7 @@ class TPGMM(SaveLoadMixin, BaseEstimator):
         A, b, varying = _check_query_frames(A, b, self.n_frames_, self.n_features_in_)
         return self._frame_gaussians(A, b, varying)
 
-    def _frame_gaussians(self, A, b, varying) -> list[Gaussian]:
+    def _frame_gaussians(self, A: np.ndarray, b: np.ndarray, varying: bool) -> list[Gaussian]:
         out = []
         for p, g in enumerate(self._local):
             if varying:

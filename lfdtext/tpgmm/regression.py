@@ -9,7 +9,9 @@ Book: chapter :doc:`Task-parameterised Gaussian mixtures </notebooks/tpgmm>`, Eq
 """
 from __future__ import annotations
 
-from typing import Any
+import copy
+from collections.abc import Sequence
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -48,21 +50,36 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
 
     Parameters
     ----------
-    n_components : int
-    in_dims : sequence of int
-        Input dimensions of the data (e.g. ``[0]`` for time); the others,
-        in increasing order, are the outputs.
+    n_components : int, default 3
+        Number of components of the :class:`TPGMM` (the measurement that
+        chose the default is there).
+    in_dims : sequence of int, default (0,)
+        Input dimensions of the data; the others, in increasing order, are
+        the outputs. By default the first column, time, as in every
+        TP-GMR model of the book.
     order : {"product-then-gmr", "gmr-then-product"}, default "product-then-gmr"
-    n_init, max_iter, tol, reg_covar, init, random_state
-        Passed to :class:`TPGMM` (``init="time"`` by default: equal time bins,
-        the measurement that chose it is in :class:`TPGMM`).
+    n_init : int, default 1
+        EM runs from different initialisations (at least 1); the best is
+        kept. Passed to :class:`TPGMM`.
+    max_iter : int, default 100
+        Maximum EM iterations per run. Passed to :class:`TPGMM`.
+    tol : float, default 1e-6
+        Convergence threshold on the mean log-likelihood per sample. Passed
+        to :class:`TPGMM`.
+    reg_covar : float, default 1e-6
+        Added to the diagonal of every covariance. Passed to :class:`TPGMM`.
+    init : {"time", "kmeans++", "kmeans"}, default "time"
+        First responsibilities (equal time bins by default; the measurement that
+        chose them is in :class:`TPGMM`). Passed to :class:`TPGMM`.
+    random_state : None, int or numpy.random.Generator
+        Seed of the initialisation. Passed to :class:`TPGMM`.
     cov_type : {"exact", "phi2"}, default "exact"
         Passed to :class:`lfdtext.gmr.GMR`.
 
     Attributes
     ----------
     tpgmm_ : TPGMM
-    in_idx_, out_idx_ : ndarray of int
+    in_dims_, out_dims_ : ndarray of int
     frame_gmrs_ : list of GMR
         One regressor per frame, in that frame's local coordinates.
     n_features_in_, n_outputs_ : int
@@ -88,9 +105,11 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
     product) and :math:numref:`eq-tp-relevance` (:meth:`frame_relevance`).
     """
 
-    def __init__(self, n_components: int, in_dims: Any, *, order: str = "product-then-gmr",
+    def __init__(self, n_components: int = 3, *, in_dims: Sequence[int] = (0,),
+                 order: str = "product-then-gmr",
                  n_init: int = 1, max_iter: int = 100, tol: float = 1e-6,
-                 reg_covar: float = 1e-6, init: str = "time", random_state: Any = None,
+                 reg_covar: float = 1e-6, init: str = "time",
+                 random_state: int | np.random.Generator | None = None,
                  cov_type: str = "exact") -> None:
         self.n_components = n_components
         self.in_dims = in_dims
@@ -129,7 +148,8 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
         Parameters
         ----------
         model : TPGMM
-            Fitted, or made by :meth:`TPGMM.from_parameters`.
+            Fitted, or made by :meth:`TPGMM.from_parameters`; it is copied, so
+            changing it afterwards does not change the regressor.
         in_dims : sequence of int
             Input dimensions; the others are the outputs.
         order, cov_type
@@ -150,22 +170,23 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
         reg._check_order()
         if cov_type not in ("exact", "phi2"):
             raise ValueError(f"cov_type must be 'exact' or 'phi2', got {cov_type!r}")
-        reg._setup(model, i)
+        reg._setup(copy.deepcopy(model), i)
         return reg
 
-    def _setup(self, model: TPGMM, in_idx: np.ndarray) -> None:
+    def _setup(self, model: TPGMM, in_dims: np.ndarray) -> None:
         d = model.n_features_in_
         self.tpgmm_ = model
-        self.in_idx_ = np.asarray(in_idx, dtype=np.intp)
-        self.out_idx_ = np.setdiff1d(np.arange(d), self.in_idx_)
-        self.n_features_in_ = int(self.in_idx_.size)
-        self.n_outputs_ = int(self.out_idx_.size)
-        self.frame_gmrs_ = [GMR.from_gmm(model.frame_gmm(p), self.in_idx_, self.out_idx_,
+        self.in_dims_ = np.asarray(in_dims, dtype=np.intp)
+        self.out_dims_ = np.setdiff1d(np.arange(d), self.in_dims_)
+        self.n_features_in_ = int(self.in_dims_.size)
+        self.n_outputs_ = int(self.out_dims_.size)
+        self.frame_gmrs_ = [GMR.from_gmm(model.frame_gmm(p), self.in_dims_, self.out_dims_,
                                          cov_type=self.cov_type)
                             for p in range(model.n_frames_)]
 
     # ------------------------------------------------------------ inputs
-    def _check_inputs(self, x_in: Any, A: Any, b: Any):
+    def _check_inputs(self, x_in: Any, A: Any, b: Any
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
         check_is_fitted(self, "tpgmm_")
         x = check_array(x_in, "x_in", ndim=(1, 2))
         if x.ndim == 1:
@@ -178,9 +199,10 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
                                             self.tpgmm_.n_features_in_, x.shape[0])
         return x, A, b, varying
 
-    def _blocks(self, A: np.ndarray, b: np.ndarray):
+    def _blocks(self, A: np.ndarray, b: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Input and output blocks of block-diagonal frames (for gmr-then-product)."""
-        i, o = self.in_idx_, self.out_idx_
+        i, o = self.in_dims_, self.out_dims_
         A_io, A_oi = A[..., i[:, None], o], A[..., o[:, None], i]
         scale = max(float(np.abs(A).max()), np.finfo(float).tiny)
         if max(np.abs(A_io).max(), np.abs(A_oi).max()) > 1e-12 * scale:
@@ -210,9 +232,18 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
         """The world-frame regressor for fixed new frames (P, D, D), (P, D):
         :meth:`lfdtext.gmr.GMR.from_gmm` on :meth:`TPGMM.to_gmm`."""
         check_is_fitted(self, "tpgmm_")
-        return GMR.from_gmm(self.tpgmm_.to_gmm(A, b), self.in_idx_, self.out_idx_,
+        return GMR.from_gmm(self.tpgmm_.to_gmm(A, b), self.in_dims_, self.out_dims_,
                             cov_type=self.cov_type)
 
+    @overload
+    def predict(self, x_in: Any, A: Any, b: Any, return_cov: Literal[False] = ...
+                ) -> np.ndarray: ...
+    @overload
+    def predict(self, x_in: Any, A: Any, b: Any, return_cov: Literal[True]
+                ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def predict(self, x_in: Any, A: Any, b: Any, return_cov: bool = ...
+                ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def predict(self, x_in: Any, A: Any, b: Any, return_cov: bool = False
                 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Outputs for inputs ``x_in`` under new frames.
@@ -237,17 +268,18 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
             return self.gmr(A, b).predict(x, return_cov=return_cov)
         return self._predict_varying(x, A, b, return_cov)
 
-    def _predict_varying(self, x, A, b, return_cov):
+    def _predict_varying(self, x: np.ndarray, A: np.ndarray, b: np.ndarray, return_cov: bool
+                         ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Product-then-GMR with one set of frames per row (batch (N, K))."""
         g = product(*self.tpgmm_._frame_gaussians(A, b, True))        # batch (N, K)
-        gi = g.marginal(self.in_idx_)
+        gi = g.marginal(self.in_dims_)
         L = gi.chol
         diff = x[:, None, :] - gi.mean
         z = np.linalg.solve(L, diff[..., None])[..., 0]
         log_h = (np.log(self.tpgmm_.weights_) - 0.5 * np.einsum("nkd,nkd->nk", z, z)
                  - np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(axis=-1))
         h = np.exp(log_h - _logsumexp(log_h, axis=1)[:, None])
-        c = g.condition(self.in_idx_, x[:, None, :])
+        c = g.condition(self.in_dims_, x[:, None, :])
         mean = np.einsum("nk,nko->no", h, c.mean)
         if not return_cov:
             return mean
@@ -299,15 +331,15 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
     # ------------------------------------------------------------ persistence
     _fitted_attribute = "tpgmm_"
     #: names of the arrays of :meth:`_state`
-    _STATE_NAMES = tuple("tpgmm_" + name for name in TPGMM._STATE_NAMES) + ("in_idx",)
+    _STATE_NAMES = tuple("tpgmm_" + name for name in TPGMM._STATE_NAMES) + ("in_dims",)
 
     def _state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """The fitted model as arrays (named :attr:`_STATE_NAMES`) and JSON parameters."""
         check_is_fitted(self, "tpgmm_")
         arrays = {"tpgmm_" + k: v for k, v in self.tpgmm_._state_arrays().items()}
-        arrays["in_idx"] = self.in_idx_
+        arrays["in_dims"] = self.in_dims_
         params = self.get_params()
-        params["in_dims"] = self.in_idx_.tolist()
+        params["in_dims"] = self.in_dims_.tolist()
         return arrays, {"estimator": json_safe_params(params),
                         "tpgmm": json_safe_params(self.tpgmm_.get_params())}
 
@@ -320,14 +352,14 @@ class TPGMR(SaveLoadMixin, BaseEstimator):
         if not all(isinstance(params.get(key), dict) for key in ("estimator", "tpgmm")):
             raise ValueError("the parameter header lacks the 'estimator' and 'tpgmm' objects")
         tp = TPGMM._from_state(state.sub("tpgmm_", params["tpgmm"]))
-        in_idx, d = state.raw("in_idx"), tp.n_features_in_
-        if in_idx.ndim != 1 or in_idx.dtype.kind not in "iu" or not 0 < in_idx.size < d \
-                or len(set(in_idx.tolist())) != in_idx.size \
-                or not np.all((in_idx >= 0) & (in_idx < d)):
-            raise ValueError(f"{state.prefix}in_idx must be fewer than {d} distinct columns in "
-                             f"0..{d - 1}, got {in_idx.tolist()}")
+        in_dims, d = state.raw("in_dims"), tp.n_features_in_
+        if in_dims.ndim != 1 or in_dims.dtype.kind not in "iu" or not 0 < in_dims.size < d \
+                or len(set(in_dims.tolist())) != in_dims.size \
+                or not np.all((in_dims >= 0) & (in_dims < d)):
+            raise ValueError(f"{state.prefix}in_dims must be fewer than {d} distinct columns in "
+                             f"0..{d - 1}, got {in_dims.tolist()}")
         model = state.build(cls, params["estimator"])
-        state.sub("", params["estimator"]).agrees("in_dims", in_idx.tolist(),
-                                                  f"the saved in_idx {in_idx.tolist()}")
-        model._setup(tp, in_idx)
+        state.sub("", params["estimator"]).agrees("in_dims", in_dims.tolist(),
+                                                  f"the saved in_dims {in_dims.tolist()}")
+        model._setup(tp, in_dims)
         return model

@@ -1,4 +1,4 @@
-"""The 2-D via-point demo of the reference implementation dmpbbo, for a cross-check of PI^BB."""
+"""The 2-D via-point demo of the reference implementation dmpbbo, for a cross-check of PIᴮᴮ."""
 from __future__ import annotations
 
 from typing import Any
@@ -13,7 +13,7 @@ __all__ = ["ReferenceDemoTask", "reference_demo_costs"]
 class ReferenceDemoTask:
     """The 2-D via-point demo of the reference implementation dmpbbo [2]_, re-implemented.
 
-    This is a different task from [1]_'s, used to compare lfdtext's PI^BB
+    This is a different task from [1]_'s, used to compare lfdtext's PIᴮᴮ
     with the reference's on the reference's own problem: a DMP with a delayed
     goal (``g_d' = 15 (g - g_d) / tau``), sigmoid gating that falls to 0.1 at
     ``tau``, linear phase, spring-damper gains ``d = 20``, ``k = d^2 / 4``,
@@ -73,6 +73,8 @@ class ReferenceDemoTask:
         T = self.t.size
         Y = np.empty((S, T, 2))
         A = np.empty((S, T, 2))
+        yd: np.ndarray   # the rates, set at every step before the next one uses them
+        zd: np.ndarray
         for i in range(T):
             if i > 0:                      # Euler step with the rates of the previous sample
                 dt = self.t[i] - self.t[i - 1]
@@ -94,7 +96,7 @@ class ReferenceDemoTask:
 def reference_demo_costs(covar_update: str = "decay", n_seeds: int = 10, *, decay: float = 0.9,
                          n_updates: int = 40, n_samples: int = 10,
                          sigma0: float = 1000.0) -> np.ndarray:
-    """Final costs of the mean of lfdtext's PI^BB on :class:`ReferenceDemoTask`, one per seed.
+    """Final costs of the mean of lfdtext's PIᴮᴮ on :class:`ReferenceDemoTask`, one per seed.
 
     The reference's setting: zero initial weights, ``Sigma^init = 1000 I``,
     10 samples per update, eliteness 10, 40 updates, exploration decay 0.9

@@ -1,4 +1,4 @@
-"""One learning session of the paper's grid: imitation, then PI^BB on the via-point task.
+"""One learning session of the paper's grid: imitation, then PIᴮᴮ on the via-point task.
 
 A session is a pure function of its settings and a seed, so that
 :func:`lfdtext.sweep.run_grid` can run the grid on any number of workers with
@@ -17,7 +17,8 @@ from lfdtext.viapoint.task import _LINEAR_BLOCKS, ViapointTask
 __all__ = ["make_approximator", "pibb_session"]
 
 
-def make_approximator(name: str, settings: dict[str, Any], seed: int | None = None):
+def make_approximator(name: str, settings: dict[str, Any], seed: int | None = None
+                      ) -> approximators.MixtureOfLinearModels | approximators.PerOutput:
     """The forcing-term approximator of one grid point, by the paper's name.
 
     Parameters
@@ -46,12 +47,12 @@ def make_approximator(name: str, settings: dict[str, Any], seed: int | None = No
     if seed is not None and "random_state" in model.get_params():
         model.set_params(random_state=int(seed))
     if name == "LWPR":
-        model = approximators.PerOutput(model)
+        return approximators.PerOutput(model)
     return model
 
 
 def pibb_session(params: dict[str, Any], seed: int) -> dict[str, Any]:
-    """Imitation then PI^BB optimisation on the via-point task: one grid point of [1]_, Table 2.
+    """Imitation then PIᴮᴮ optimisation on the via-point task: one grid point of [1]_, Table 2.
 
     Parameters
     ----------

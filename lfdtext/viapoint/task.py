@@ -195,7 +195,7 @@ class ViapointTask:
     Notes
     -----
     The cost is Eq. (25) of Munzer, Stulp & Sigaud (2014); book: chapter
-    :doc:`Policy improvement with PI^BB </notebooks/pibb>`, eq.
+    :doc:`Policy improvement with PIᴮᴮ </notebooks/pibb>`, eq.
     :math:numref:`eq-pibb-viapoint-cost`.
 
     References
@@ -332,7 +332,7 @@ class ViapointTask:
         n = self.n_steps if self.convention == "per-step" else 1
         return self.acceleration_weight / n
 
-    def cost_terms(self, Y: Any, Ydd: Any) -> dict[str, np.ndarray]:
+    def cost_terms(self, Y: Any, Ydd: Any) -> dict[str, Any]:
         """The three terms of eq 25 for rollouts ``Y``, ``Ydd`` of shape (S, T, D) or (T, D).
 
         Returns
@@ -358,7 +358,7 @@ class ViapointTask:
         out = {"via": via, "acceleration": acc, "goal": goal, "total": via + acc + goal}
         return {k: float(v[0]) for k, v in out.items()} if single else out
 
-    def cost(self, Y: Any, Ydd: Any) -> np.ndarray:
+    def cost(self, Y: Any, Ydd: Any) -> Any:
         """Total cost (eq 25) of rollouts; shape (S,) (a float for one rollout)."""
         return self.cost_terms(Y, Ydd)["total"]
 
@@ -420,7 +420,7 @@ class ViapointTask:
             If the forcing term is not affine in the selected blocks.
         """
         return self.affine_rollout(lambda th: model.predict_batch(self.phase, th, selector),
-                                   model.n_parameters(selector))
+                                   model.parameter_vector_size(selector))
 
     def exact_optimum(self, rollout: AffineRollout) -> ViapointOptimum:
         """The exact minimum of the cost over an affine parameterisation.

@@ -166,9 +166,11 @@ def pen_path(
     pause = check_float(pause, "pause", minimum=0.0)
     rounding = check_float(rounding, "rounding", minimum=0.0)
 
-    pieces_uv, pieces_h, pieces_l = [], [], []
+    pieces_uv: list[np.ndarray] = []
+    pieces_h: list[np.ndarray] = []
+    pieces_l: list[np.ndarray] = []
 
-    def add(uv, h, label):
+    def add(uv: np.ndarray, h: np.ndarray, label: int) -> None:
         pieces_uv.append(uv)
         pieces_h.append(h)
         pieces_l.append(np.full(len(h), label, dtype=int))

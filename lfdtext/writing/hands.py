@@ -41,10 +41,16 @@ from lfdtext.dmp import DMP
 from lfdtext.gmr import GMR
 from lfdtext.persistence import SavedState, json_safe_params
 from lfdtext.validation import check_float, check_int, check_random_state
+from lfdtext.writing.composition import GeneratedCharacter
 from lfdtext.writing.ink import InkSample
 
 __all__ = ["LetterWarning", "LetterPrimitive", "LetterLibrary", "letters2d_samples",
-           "unit_box"]
+           "unit_box", "letter_characters", "LETTER_SIDE"]
+
+#: Larger side, in glyph units (the box is 1024), of a taught letter written in its box: the
+#: mean larger side of the medians of the poem's ten taught characters (830; from 734 to 907),
+#: so that letters fill a box as the characters do.
+LETTER_SIDE = 830.0
 
 
 class LetterWarning(UserWarning):
@@ -111,6 +117,9 @@ class LetterPrimitive:
 class LetterLibrary(SaveLoadMixin, BaseEstimator):
     """One primitive per letter, learned from written samples (see the module docstring).
 
+    The letter's path is its shape run at the mean progress of its samples, Eq.
+    :math:numref:`eq-rh-path` of the chapter :doc:`/notebooks/real_hands`.
+
     Parameters
     ----------
     n_components : int, default 8
@@ -138,7 +147,8 @@ class LetterLibrary(SaveLoadMixin, BaseEstimator):
     _fitted_attribute = "letters_"
 
     def __init__(self, n_components: int = 8, *, n_points: int = 100, n_basis: int = 30,
-                 min_samples: int = 2, random_state: Any = 0) -> None:
+                 min_samples: int = 2,
+                 random_state: int | np.random.Generator | None = 0) -> None:
         self.n_components = n_components
         self.n_points = n_points
         self.n_basis = n_basis
@@ -349,3 +359,25 @@ def _progress(points: np.ndarray, t: np.ndarray, u: np.ndarray) -> np.ndarray:
     if s[-1] <= 0:
         return u.copy()
     return np.interp(u, (t - t[0]) / (t[-1] - t[0]), s / s[-1])
+
+
+def letter_characters(library: "LetterLibrary", chars: Sequence[str]
+                      ) -> list[GeneratedCharacter]:
+    """Each letter of ``chars`` as a character in glyph units, for the Chinese pen path.
+
+    The letter's strokes (rolled out in its unit box) are scaled so that their
+    larger side is :data:`LETTER_SIDE` glyph units and centred in the glyph
+    box; a letter has no reference medians. This is how ``lfdtext write
+    --library`` lays out letters.
+    """
+    from lfdtext.robot.workspace import GLYPH_CENTRE
+
+    done: dict[str, GeneratedCharacter] = {}
+    for c in dict.fromkeys(chars):
+        strokes = library.generate(c)
+        pts = np.concatenate(strokes)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        scale = LETTER_SIDE / max(float(np.max(hi - lo)), 1e-12)
+        glyph = [(S - (lo + hi) / 2) * scale + GLYPH_CENTRE for S in strokes]
+        done[c] = GeneratedCharacter(c, glyph, ["letter"] * len(glyph), [], method="letter")
+    return [done[c] for c in chars]

@@ -172,6 +172,7 @@ def _trace_format(root: ET.Element, where: str) -> tuple[list[str], np.ndarray, 
         for ctx in _children(defs, "context"):
             fmt += _children(ctx, "traceFormat")
         fmt += _children(defs, "traceFormat")
+    units: list[str | None]
     if not fmt:
         names, units = ["X", "Y"], [None, None]     # InkML's default trace format
     else:

@@ -129,8 +129,8 @@ def layout_text(text: str, *, pad: WritingPad | None = None, char_size: float = 
         col += 1
     if not chars:
         raise ValueError(f"text must hold at least one character, got {text!r}")
-    cells = np.array(cells)
-    page, line, column = cells[:, 0] // per_page, cells[:, 0] % per_page, cells[:, 1]
+    grid = np.array(cells)
+    page, line, column = grid[:, 0] // per_page, grid[:, 0] % per_page, grid[:, 1]
     centres = np.empty((len(chars), 2))
     last = int(page.max())
     for p in range(last + 1):

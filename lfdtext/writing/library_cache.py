@@ -25,12 +25,14 @@ whose key also covers the character frequencies that choose the set.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import os
 import time
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
+from types import ModuleType
 from typing import Iterator
 
 from lfdtext import __version__
@@ -41,7 +43,7 @@ from lfdtext.writing.strokes import BEND_EDGES, StrokeLibrary
 from lfdtext.writing.teaching import TEACHING_SETS, teaching_library
 
 try:   # the folder lock tells a live writer from a killed one
-    import fcntl
+    fcntl: ModuleType | None = importlib.import_module("fcntl")
 except ImportError:   # pragma: no cover - not on POSIX
     fcntl = None
 
@@ -120,7 +122,8 @@ def remove_abandoned_temporaries(folder: str | os.PathLike) -> list[Path]:
     list of Path
         The files removed.
     """
-    root, removed = Path(folder), []
+    root = Path(folder)
+    removed: list[Path] = []
     if not root.is_dir():
         return removed
     with _folder_lock(root, wait=False) as held:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -223,7 +223,7 @@ def plan_pages(characters: Sequence[GeneratedCharacter], layout: TextLayout, *, 
 
 def iter_page_plans(characters: Sequence[GeneratedCharacter], layout: TextLayout, *,
                     arm: Any = None, rate: float = 50.0, speed: float = 0.06,
-                    page_lift: float = 0.08, page_pause: float = 2.0):
+                    page_lift: float = 0.08, page_pause: float = 2.0) -> Iterator[WritingPlan]:
     """:func:`plan_pages` one page at a time: an iterator of one :class:`WritingPlan` per page.
 
     The plan of page ``p`` holds, in order, the change of sheet before it (the
@@ -254,8 +254,8 @@ def iter_page_plans(characters: Sequence[GeneratedCharacter], layout: TextLayout
     return _page_parts(characters, layout, arm, rate, speed, page_lift, page_pause)
 
 
-def _plan_page(characters, layout: TextLayout, p: int, arm: Any, rate: float,
-               speed: float) -> WritingPlan:
+def _plan_page(characters: Sequence[GeneratedCharacter], layout: TextLayout, p: int, arm: Any,
+               rate: float, speed: float) -> WritingPlan:
     """:func:`plan_writing` of page ``p`` alone; an IK failure names the page and character."""
     idx = layout.on_page(p)
     try:
@@ -290,8 +290,9 @@ def _page_change(arm: Any, pad: Any, q_from: np.ndarray, nxt: WritingPlan, rate:
     return np.vstack([q_hold, q_move, q_down])
 
 
-def _page_parts(characters, layout: TextLayout, arm: Any, rate: float, speed: float,
-                page_lift: float, page_pause: float):
+def _page_parts(characters: Sequence[GeneratedCharacter], layout: TextLayout, arm: Any,
+                rate: float, speed: float, page_lift: float, page_pause: float
+                ) -> Iterator[WritingPlan]:
     """The generator behind :func:`iter_page_plans` (arguments already checked)."""
     dt, pad, n_pages = 1.0 / rate, layout.pad, layout.n_pages
     n_strokes, q_lifted = 0, None

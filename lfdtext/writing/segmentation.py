@@ -42,6 +42,7 @@ an ideal step trace loses one sample at each end of a stroke.
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -268,7 +269,7 @@ def _refine_cuts(z: np.ndarray, found: list[tuple[int, int, int, int]], pad_leve
     return out
 
 
-def boundary_errors(segments, truth) -> tuple[np.ndarray, np.ndarray]:
+def boundary_errors(segments: Any, truth: Any) -> tuple[np.ndarray, np.ndarray]:
     """Signed start and stop errors of detected strokes, in samples.
 
     Parameters

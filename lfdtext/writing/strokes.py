@@ -140,13 +140,13 @@ def classify_stroke(points: np.ndarray) -> str:
     first, last = runs[0], runs[-1]
     a1 = _angle(first[0])
 
-    def horizontal(a):
+    def horizontal(a: float) -> bool:
         return -25.0 <= a <= 30.0
 
-    def down(a):
+    def down(a: float) -> bool:
         return -150.0 <= a <= -30.0
 
-    def vertical(a):
+    def vertical(a: float) -> bool:
         return -110.0 <= a <= -68.0
 
     if len(runs) == 1:
@@ -358,7 +358,8 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
     """
 
     def __init__(self, n_components: int = 20, *, n_points: int = 100, n_basis: int = 40,
-                 dmp_variant: str = "ijspeert", random_state: Any = None,
+                 dmp_variant: str = "ijspeert",
+                 random_state: int | np.random.Generator | None = None,
                  min_context_repeats: int = 4) -> None:
         self.n_components = n_components
         self.n_points = n_points
@@ -390,7 +391,7 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
         min_ctx = check_int(self.min_context_repeats, "min_context_repeats", minimum=0)
         rng = check_random_state(self.random_state)
         S, kinds = check_strokes(strokes, kinds)
-        durations = np.ones(len(S)) if durations is None else check_array(
+        seconds = np.ones(len(S)) if durations is None else check_array(
             durations, "durations", ndim=1)
         self.primitives_: dict[str, StrokePrimitive] = {}
         self.counts_: dict[str, int] = {}
@@ -399,7 +400,7 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
             if not members:
                 continue
             self.primitives_[kind] = self._fit_kind(
-                kind, [S[i] for i in members], np.asarray(durations)[members], rng)
+                kind, [S[i] for i in members], np.asarray(seconds)[members], rng)
             self.counts_[kind] = len(members)
         # hooks: the final pieces of the taught strokes that end in a flick
         hooks, hook_durations = [], []
@@ -409,7 +410,7 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
             sp = split_stroke(P)
             if sp.hook:
                 hooks.append(sp.pieces[-1])
-                hook_durations.append(float(durations[i]) * (len(sp.pieces[-1]) - 1) / (len(P) - 1))
+                hook_durations.append(float(seconds[i]) * (len(sp.pieces[-1]) - 1) / (len(P) - 1))
         hooks_ok = [j for j, h in enumerate(hooks) if len(h) >= 3]
         self.hook_count_ = len(hooks_ok)
         self.hook_ = (self._fit_kind(HOOK, [hooks[j] for j in hooks_ok],
@@ -427,7 +428,7 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
                 members = groups[key]
                 if len(members) >= min_ctx:
                     self.contexts_[key] = self._fit_kind(
-                        key[0], [S[i] for i in members], np.asarray(durations)[members], rng)
+                        key[0], [S[i] for i in members], np.asarray(seconds)[members], rng)
                     self.context_counts_[key] = len(members)
         return self
 
@@ -461,8 +462,9 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
         """
         check_is_fitted(self, "primitives_")
         if kind == HOOK:
-            if getattr(self, "hook_", None) is not None:
-                return self.hook_
+            hook = getattr(self, "hook_", None)
+            if hook is not None:
+                return hook
             kind = "point"
         if kind not in STROKE_TYPES:
             raise ValueError(f"kind must be one of {STROKE_TYPES} or {HOOK!r}, got {kind!r}")

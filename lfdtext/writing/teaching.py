@@ -44,7 +44,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Hashable, Iterable, Mapping, Sequence
+from typing import Hashable, Iterable, Mapping, Sequence, TypeVar
 
 import numpy as np
 
@@ -223,11 +223,15 @@ def stroke_contexts(char: str, medians: Sequence[np.ndarray] | None = None
     return [stroke_context(m) for m in _medians(char, medians)]
 
 
-def greedy_set_cover(sets: Mapping[Hashable, Iterable[Hashable]],
-                     universe: Iterable[Hashable] | None = None, *,
-                     costs: Mapping[Hashable, float] | None = None,
-                     weights: Mapping[Hashable, float] | None = None,
-                     covered: Iterable[Hashable] = ()) -> list:
+_Key = TypeVar("_Key", bound=Hashable)
+_Element = TypeVar("_Element", bound=Hashable)
+
+
+def greedy_set_cover(sets: Mapping[_Key, Iterable[_Element]],
+                     universe: Iterable[_Element] | None = None, *,
+                     costs: Mapping[_Key, float] | None = None,
+                     weights: Mapping[_Element, float] | None = None,
+                     covered: Iterable[_Element] = ()) -> list[_Key]:
     """Chvátal's greedy weighted set cover: the keys of ``sets`` chosen, in order.
 
     At each step the set with the most uncovered elements per unit of cost is
@@ -303,7 +307,7 @@ def greedy_set_cover(sets: Mapping[Hashable, Iterable[Hashable]],
     if not (np.all(np.isfinite(w)) and np.all(w >= 0)):
         raise ValueError("weights must be non-negative and finite")
     open_ = np.ones(len(elements), dtype=bool)
-    chosen: list = []
+    chosen: list[_Key] = []
     order = np.arange(len(keys))
     while open_.any():
         gain = M[:, open_].sum(axis=1)

@@ -379,7 +379,8 @@ class TPStrokeLibrary(SaveLoadMixin, BaseEstimator):
 
     def __init__(self, n_components: int = 8, *, n_points: int = 60, scaling: str = "chord",
                  orientation: str = "tangent", order: str = "gmr-then-product",
-                 reg_covar: float = 1e-5, random_state: Any = None) -> None:
+                 reg_covar: float = 1e-5,
+                 random_state: int | np.random.Generator | None = None) -> None:
         self.n_components = n_components
         self.n_points = n_points
         self.scaling = scaling

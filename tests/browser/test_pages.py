@@ -103,9 +103,10 @@ def test_bibliography_and_api_pages(browser, html_dir):
     assert bib["text_len"] > 500
     src = (html_dir / "book" / "bibliography.html").read_text(encoding="utf-8")
     assert "Chatzis" in src and "Yeung" in src
-    api = (html_dir / "book" / "api.html").read_text(encoding="utf-8")
-    for name in ("lfdtext.mixture.GMM", "lfdtext.gmr.GMR", "lfdtext.datasets.load_sarcos"):
-        assert name in api, f"API page lacks {name}"
+    for page, name in (("mixtures", "lfdtext.mixture.GMM"), ("gmr", "lfdtext.gmr.GMR"),
+                       ("datasets", "lfdtext.datasets.load_sarcos")):
+        api = (html_dir / "book" / "api" / f"{page}.html").read_text(encoding="utf-8")
+        assert f'id="{name}"' in api, f"API page {page} lacks {name}"
 
 
 _ANIMATION_JS = r"""

@@ -1,0 +1,109 @@
+"""The printed outputs of an executed chapter, as the text nbval compares.
+
+Every number a chapter prints or glues into its prose is part of its
+outputs; ``tests/book/outputs/<chapter>.txt`` holds them as the reference
+build printed them, and ``test_outputs.py`` compares the strict build's
+executed copy with it, so a change that alters any printed number fails
+until the reference is renewed (``make outputs-reference``) and the change
+is seen in the diff.
+
+The comparison follows nbval's conventions: the text of streams, of results and
+of displayed data (``text/plain``, ``text/markdown``, ``text/latex``), and
+the glued values, each passed through the regular expressions of an nbval
+sanitize file (``tests/book/sanitize.cfg``, nbval's ``regex:``/``replace:``
+format, read with nbval's own parser); images and HTML are not compared
+(nbval skips images too); a cell tagged ``nbval-ignore-output`` is not
+compared, and ``nbval-skip`` cells are left out.
+"""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from nbval.plugin import get_sanitize_patterns
+
+HERE = Path(__file__).resolve().parent
+SANITIZE = HERE / "sanitize.cfg"
+REFERENCE = HERE / "outputs"
+TEXT_MIMES = ("text/plain", "text/markdown", "text/latex")
+GLUE_PREFIX = "application/papermill.record/"
+
+
+def sanitize_patterns() -> list[tuple[str, str]]:
+    return get_sanitize_patterns(SANITIZE.read_text(encoding="utf-8"))
+
+
+def _text(value) -> str:
+    return "".join(value) if isinstance(value, list) else str(value)
+
+
+def _entries(output: dict) -> list[str]:
+    kind = output.get("output_type")
+    if kind == "stream":
+        return [f"{output.get('name', 'stdout')}:\n{_text(output.get('text', ''))}"]
+    if kind == "error":
+        return [f"error: {output.get('ename')}: {output.get('evalue')}"]
+    data = output.get("data", {})
+    glue = output.get("metadata", {}).get("scrapbook", {}).get("name")
+    out = []
+    for mime in TEXT_MIMES:
+        for key in (GLUE_PREFIX + mime, mime):
+            if key in data:
+                label = f"glue {glue}" if glue else mime
+                out.append(f"{label} [{mime}]: {_text(data[key])}")
+                break
+    return out
+
+
+def _sanitized(text: str, patterns: list[tuple[str, str]]) -> str:
+    for regex, replace in patterns:
+        text = re.sub(regex, replace, text, flags=re.MULTILINE)
+    return text.rstrip()
+
+
+def chapter_text(notebook: dict, patterns: list[tuple[str, str]],
+                 glue: dict | None = None) -> str:
+    """The compared text of an executed notebook: one block per code cell with
+    outputs, then the glued values (the build keeps them beside the notebook,
+    in ``<chapter>.glue.json``), by name."""
+    blocks = []
+    for i, cell in enumerate(notebook["cells"]):
+        if cell["cell_type"] != "code":
+            continue
+        tags = cell.get("metadata", {}).get("tags", [])
+        if "nbval-skip" in tags or "nbval-ignore-output" in tags:
+            continue
+        entries = [e for o in cell.get("outputs", []) for e in _entries(o)]
+        if not entries:
+            continue
+        blocks.append(f"=== cell {cell.get('id', i)}\n"
+                      + _sanitized("\n".join(entries), patterns))
+    if glue:
+        values = [e for name in sorted(glue) for e in _entries(glue[name])]
+        blocks.append("=== glued values\n" + _sanitized("\n".join(values), patterns))
+    return "\n".join(blocks) + "\n"
+
+
+def executed_text(executed_dir: Path, chapter: str) -> str:
+    """:func:`chapter_text` of the build's executed copy of ``chapter``."""
+    nb = json.loads((executed_dir / (chapter + ".ipynb")).read_text(encoding="utf-8"))
+    glue_file = executed_dir / (chapter + ".glue.json")
+    glue = json.loads(glue_file.read_text(encoding="utf-8")) if glue_file.is_file() else {}
+    return chapter_text(nb, sanitize_patterns(), glue)
+
+
+def reference_path(chapter: str) -> Path:
+    return REFERENCE / (Path(chapter).name + ".txt")
+
+
+def write_references(executed_dir: Path, chapters: list[str]) -> list[Path]:
+    from lfdtext.persistence import atomic_write
+
+    REFERENCE.mkdir(exist_ok=True)
+    written = []
+    for ch in chapters:
+        data = executed_text(executed_dir, ch).encode("utf-8")
+        atomic_write(reference_path(ch), lambda fh, data=data: fh.write(data))
+        written.append(reference_path(ch))
+    return written
