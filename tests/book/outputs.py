@@ -56,6 +56,26 @@ def _entries(output: dict) -> list[str]:
     return out
 
 
+def _coalesced(outputs: list[dict]) -> list[dict]:
+    """Consecutive outputs of one stream joined into one, as nbval compares them:
+    how a kernel splits a cell's printing into messages varies from run to run.
+
+    The build's executed copy may hold a stream already merged for the page
+    followed by the message merged into it (myst-nb merges the first output
+    in place and keeps the list); such a repeat is the page's text once.
+    """
+    out: list[dict] = []
+    for o in outputs:
+        if (o.get("output_type") == "stream" and out and out[-1].get("output_type") == "stream"
+                and out[-1].get("name") == o.get("name")):
+            head, tail = _text(out[-1].get("text", "")), _text(o.get("text", ""))
+            if not head.endswith(tail.rstrip() + "\n"):
+                out[-1] = {**out[-1], "text": head + tail}
+        else:
+            out.append(o)
+    return out
+
+
 def _sanitized(text: str, patterns: list[tuple[str, str]]) -> str:
     for regex, replace in patterns:
         text = re.sub(regex, replace, text, flags=re.MULTILINE)
@@ -63,7 +83,7 @@ def _sanitized(text: str, patterns: list[tuple[str, str]]) -> str:
 
 
 def chapter_text(notebook: dict, patterns: list[tuple[str, str]],
-                 glue: dict | None = None) -> str:
+                 glue: dict | None = None, ignored: frozenset = frozenset()) -> str:
     """The compared text of an executed notebook: one block per code cell with
     outputs, then the glued values (the build keeps them beside the notebook,
     in ``<chapter>.glue.json``), by name."""
@@ -72,9 +92,9 @@ def chapter_text(notebook: dict, patterns: list[tuple[str, str]],
         if cell["cell_type"] != "code":
             continue
         tags = cell.get("metadata", {}).get("tags", [])
-        if "nbval-skip" in tags or "nbval-ignore-output" in tags:
+        if "nbval-skip" in tags or "nbval-ignore-output" in tags or cell.get("id") in ignored:
             continue
-        entries = [e for o in cell.get("outputs", []) for e in _entries(o)]
+        entries = [e for o in _coalesced(cell.get("outputs", [])) for e in _entries(o)]
         if not entries:
             continue
         blocks.append(f"=== cell {cell.get('id', i)}\n"
@@ -90,7 +110,17 @@ def executed_text(executed_dir: Path, chapter: str) -> str:
     nb = json.loads((executed_dir / (chapter + ".ipynb")).read_text(encoding="utf-8"))
     glue_file = executed_dir / (chapter + ".glue.json")
     glue = json.loads(glue_file.read_text(encoding="utf-8")) if glue_file.is_file() else {}
-    return chapter_text(nb, sanitize_patterns(), glue)
+    return chapter_text(nb, sanitize_patterns(), glue, _ignored_cells(chapter))
+
+
+def _ignored_cells(chapter: str) -> frozenset:
+    """Ids of the cells the chapter's source tags ``nbval-skip`` or ``nbval-ignore-output``."""
+    source = HERE.parents[1] / (chapter + ".ipynb")
+    if not source.is_file():
+        return frozenset()
+    cells = json.loads(source.read_text(encoding="utf-8"))["cells"]
+    return frozenset(c.get("id") for c in cells
+                     if {"nbval-skip", "nbval-ignore-output"} & set(c.get("metadata", {}).get("tags", [])))
 
 
 def reference_path(chapter: str) -> Path:
