@@ -110,16 +110,17 @@ outputs-reference:
 	from outputs import write_references; from test_executed_notebooks import EXECUTED, _chapter_notebooks; \
 	[print(p) for p in write_references(EXECUTED, _chapter_notebooks())]"
 
-# Two Chromium sessions side by side: the typesetting measurements, and the
-# rest (pages, API reference, recorder, animations).
+# Two Chromium sessions side by side: the typesetting measurements and the
+# recorder page, and the rest (pages, API reference, animations).
+BROWSER_FIRST := tests/browser/test_typesetting.py tests/browser/test_recorder.py
 browser:
 	$(MAKE) --no-print-directory -j2 --output-sync=target browser-typesetting browser-pages
 
 browser-typesetting:
-	$(PY) -m pytest tests/browser/test_typesetting.py -q -p no:cacheprovider
+	$(PY) -m pytest $(BROWSER_FIRST) -q -p no:cacheprovider
 
 browser-pages:
-	$(PY) -m pytest tests/browser -q -p no:cacheprovider --ignore=tests/browser/test_typesetting.py
+	$(PY) -m pytest tests/browser -q -p no:cacheprovider $(addprefix --ignore=,$(BROWSER_FIRST))
 
 # The package as a user installs it: build the sdist and wheel, twine check,
 # install into a clean venv outside the repository (core dependencies, then

@@ -28,7 +28,7 @@ excitation trajectories that no training row comes from.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -43,6 +43,9 @@ from lfdtext.gp import GPR, MultiTaskGP, nmse
 from lfdtext.robot import excitation_trajectory, iiwa
 from lfdtext.sweep import run_grid
 from lfdtext.validation import check_float, check_int, check_random_state, check_rows
+
+if TYPE_CHECKING:
+    from lfdtext.robot.model import Arm
 
 __all__ = [
     "SETTINGS", "IIWA_SETTINGS", "NOMINAL_MASS_SCALE",
@@ -344,8 +347,8 @@ class IiwaModels:
         not used for training (10 ms neighbours of training rows).
     """
 
-    arm: Any
-    nominal: Any
+    arm: "Arm"
+    nominal: "Arm"
     gpr: GPR
     mtgp: MultiTaskGP
     X_train: np.ndarray

@@ -234,7 +234,7 @@ class TaskEvaluation:
     paths: dict[tuple[str, int], np.ndarray]
     models: dict[str, Any]
     lgpr: float
-    lgpr_model: Any
+    lgpr_model: LGPR | None
     X: np.ndarray
     V: np.ndarray
     ref: np.ndarray

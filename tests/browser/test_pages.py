@@ -51,6 +51,10 @@ return {
 """
 
 
+#: The state of each page as test_page_renders found it, for the checks that follow it.
+_STATES: dict[Path, dict] = {}
+
+
 def _load(browser, path: Path) -> dict:
     browser.get(path.as_uri())
     deadline = time.time() + 60
@@ -73,7 +77,7 @@ def test_page_renders(browser, html_dir, page):
         r'<(?:script|img|iframe)\b[^>]*\bsrc="(https?://[^"]+)"'
         r'|<link\b[^>]*rel="stylesheet"[^>]*href="(https?://[^"]+)"', source)
     assert not remote_tags, f"{page}: loads remote resources {remote_tags}"
-    state = _load(browser, path)
+    state = _STATES[path] = _load(browser, path)
     assert state["text_len"] > 200, f"{page}: page body is (nearly) empty"
     assert not state["remote"], f"{page}: fetched remote resources {state['remote']}"
     if state["n_math"]:
@@ -93,7 +97,8 @@ def test_chapters_have_figures_and_maths(browser, html_dir):
     for page in PAGES:
         if not page.startswith("notebooks/"):
             continue
-        state = _load(browser, html_dir / (page + ".html"))
+        path = html_dir / (page + ".html")
+        state = _STATES.get(path) or _load(browser, path)
         assert state["n_img"] >= 1, f"{page}: no figure on the page"
         assert state["n_math"] >= 1, f"{page}: no mathematics on the page"
 
