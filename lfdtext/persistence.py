@@ -42,7 +42,7 @@ from typing import IO, Any, Callable, overload
 
 import numpy as np
 
-__all__ = ["check_npy_member", "new_file_mode", "FORMAT_TAG", "FORMAT_VERSION", "atomic_write", "model_path", "save_model",
+__all__ = ["check_npy_member", "save_metadata", "new_file_mode", "FORMAT_TAG", "FORMAT_VERSION", "atomic_write", "model_path", "save_model",
            "load_model", "json_safe_params", "source_digest", "SavedState", "MAX_ARRAY_BYTES",
            "MAX_TOTAL_BYTES", "MAX_ABS_VALUE", "load_path", "describe_path", "check_values",
            "check_weights", "check_spd",
@@ -137,6 +137,17 @@ def source_digest() -> str:
         digest.update(f.relative_to(root).as_posix().encode())
         digest.update(f.read_bytes())
     return digest.hexdigest()
+
+
+def save_metadata(metadata: Any) -> dict[str, Any]:
+    """The ``metadata`` given to a model's ``save``, as stored: a copy of the dict
+    (empty for ``None``); anything but a dict is a TypeError naming it."""
+    if metadata is None:
+        return {}
+    if not isinstance(metadata, dict):
+        raise TypeError("metadata must be a dict of JSON values, got "
+                        f"{type(metadata).__name__}")
+    return dict(metadata)
 
 
 def json_safe_params(params: dict[str, Any]) -> dict[str, Any]:

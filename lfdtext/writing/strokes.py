@@ -40,7 +40,7 @@ from lfdtext.align import arclength, dtw_align, resample, resample_arclength
 from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.dmp import DMP, similarity_matrix
 from lfdtext.gmr import GMR
-from lfdtext.persistence import SavedState, check_values, json_safe_params
+from lfdtext.persistence import SavedState, check_values, json_safe_params, save_metadata
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 from lfdtext.writing.compound import HOOK, split_stroke
 
@@ -614,9 +614,7 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
         return super().save(path, metadata=metadata)
 
     def _state(self, *, metadata: dict | None = None) -> tuple[dict[str, np.ndarray], dict]:
-        if metadata is not None and not isinstance(metadata, dict):
-            raise TypeError("metadata must be a dict of JSON values, got "
-                            f"{type(metadata).__name__}")
+        meta = save_metadata(metadata)
         arrays: dict[str, np.ndarray] = {}
         hook = getattr(self, "hook_", None)
         stored = dict(self.primitives_, **({HOOK: hook} if hook is not None else {}))
@@ -635,7 +633,7 @@ class StrokeLibrary(SaveLoadMixin, BaseEstimator):
                   "contexts": [[k, int(b), int(self.context_counts_[(k, b)])]
                                for (k, b) in contexts],
                   "hook_count": int(getattr(self, "hook_count_", 0)) if hook is not None else 0,
-                  "metadata": {} if metadata is None else dict(metadata)}
+                  "metadata": meta}
         return arrays, params
 
     @classmethod

@@ -54,7 +54,7 @@ from lfdtext.align import dtw_align, resample, resample_arclength
 from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.datasets import load_hanzi_medians
 from lfdtext.mixture import ConvergenceWarning
-from lfdtext.persistence import SavedState, json_safe_params
+from lfdtext.persistence import SavedState, json_safe_params, save_metadata
 from lfdtext.tpgmm import TPGMR, time_frames
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 from lfdtext.writing.composition import GeneratedCharacter, component_parts
@@ -449,9 +449,7 @@ class TPStrokeLibrary(SaveLoadMixin, BaseEstimator):
         return super().save(path, metadata=metadata)
 
     def _state(self, *, metadata: dict | None = None) -> tuple[dict[str, np.ndarray], dict]:
-        if metadata is not None and not isinstance(metadata, dict):
-            raise TypeError("metadata must be a dict of JSON values, got "
-                            f"{type(metadata).__name__}")
+        meta = save_metadata(metadata)
         arrays: dict[str, np.ndarray] = {}
         models: dict[str, dict] = {}
         for kind, model in self.models_.items():
@@ -460,7 +458,7 @@ class TPStrokeLibrary(SaveLoadMixin, BaseEstimator):
         params = {"estimator": json_safe_params(self.get_params()),
                   "kinds": list(self.models_), "counts": dict(self.counts_),
                   "turns": {k: [float(a), float(b)] for k, (a, b) in self.turns_.items()},
-                  "models": models, "metadata": {} if metadata is None else dict(metadata)}
+                  "models": models, "metadata": meta}
         return arrays, params
 
     @classmethod
