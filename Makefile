@@ -17,7 +17,7 @@ export PYDEVD_DISABLE_FILE_VALIDATION := 1
 # threaded OpenBLAS slows down on a two-core machine
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: all book test unit typecheck nbval book-strict executed outputs-reference browser browser-typesetting browser-pages wheel-check bench sysdeps venv clean
+.PHONY: all book test book-checks unit typecheck nbval claims book-strict executed outputs-reference browser browser-typesetting browser-pages wheel-check bench sysdeps venv clean
 
 all: book
 
@@ -51,6 +51,9 @@ sysdeps:
 # links every page to its source, its issues and its edit page; without it the
 # book names no repository.
 REPOSITORY_URL ?=
+# notebooks executed at once, by as many Sphinx reader processes
+# (book/build.py; book/_ext/lfdtext_parallel.py orders them longest first)
+BUILD_JOBS ?= 2
 REPO_CONFIG := _build/_config.repository.yml
 BOOK_CONFIG = $(if $(REPOSITORY_URL),--config $(REPO_CONFIG),)
 define repo_config
@@ -59,22 +62,28 @@ endef
 
 book: sysdeps $(STAMP)
 	$(repo_config)
-	$(VENV)/bin/jupyter-book build . $(BOOK_CONFIG) --keep-going
+	$(PY) book/build.py --jobs $(BUILD_JOBS) build . $(BOOK_CONFIG) --keep-going
 	@echo "The book is at file://$(CURDIR)/_build/html/index.html"
 
 # --- tests -------------------------------------------------------------------
-# The unit tests and the strict build are independent and each runs on one
-# core (one BLAS thread), so they run side by side; the wheel check (mostly
-# waiting on pip, at low priority) runs beside them, and so does the type
-# check (low priority too: about 25 s of one core from an empty cache, 1 s
-# after); the per-chapter checks and the browser check read the build and
-# follow it.
+# The unit tests (two processes), the strict build (two notebooks at a time,
+# BUILD_JOBS), the wheel check (mostly waiting on pip) and the type check
+# (about 25 s of one core from an empty cache, 1 s after; both at low
+# priority) are independent and run side by side; as soon as the build is
+# done, the per-chapter checks (claims and outputs) and the browser check read
+# it, while the unit tests may still run.
 test: sysdeps $(STAMP)
-	$(MAKE) --no-print-directory -j4 --output-sync=target unit book-strict wheel-check typecheck
+	$(MAKE) --no-print-directory -j4 --output-sync=target unit wheel-check typecheck book-checks
+
+book-checks:
+	$(MAKE) --no-print-directory book-strict
 	$(MAKE) --no-print-directory executed browser
 
+# two pytest-xdist processes, a test file each at a time (its module fixtures
+# computed once), a little below the build in priority: the build and the
+# browser check after it are the longer chain, and the unit tests fill the gaps
 unit:
-	MPLBACKEND=Agg $(PY) -m pytest tests lfdtext --doctest-modules --ignore=tests/browser --ignore=tests/book -q -p no:cacheprovider --durations=15
+	MPLBACKEND=Agg nice -n 3 $(PY) -m pytest tests lfdtext --doctest-modules --ignore=tests/browser --ignore=tests/book --ignore=tests/test_claims.py -q -p no:cacheprovider -n 2 --dist loadfile --durations=15
 
 # mypy on the modules listed under `files` in pyproject.toml's [tool.mypy]
 # (its settings are there too; its cache is _build/mypy)
@@ -94,13 +103,34 @@ NB ?= notebooks
 nbval:
 	$(PY) -m pytest --nbval-lax $(NB) -q -p no:cacheprovider
 
+# The strict build's kernels mutation-test every assert of the chapters as
+# they run it (tests/book/claims.py, loaded by an IPython start-up file in the
+# build's own IPYTHONDIR); tests/test_claims.py reads the verdicts.
+CLAIMS := _build/claims
+IPYDIR := _build/ipython
+# One chapter's claim checks, mutation-tested by hand (executes it under nbval):
+#   make claims NB=notebooks/gmm.ipynb
+claims: $(STAMP)
+	rm -rf _build/claims-nbval _build/ipython-nbval
+	mkdir -p _build/ipython-nbval/profile_default/startup
+	cp tests/book/claims_startup.py _build/ipython-nbval/profile_default/startup/50-lfdtext-claims.py
+	IPYTHONDIR=$(CURDIR)/_build/ipython-nbval LFDTEXT_CLAIMS_DIR=$(CURDIR)/_build/claims-nbval \
+	LFDTEXT_CLAIMS_HARNESS=$(CURDIR)/tests/book MPLBACKEND=Agg \
+	$(PY) -m pytest --nbval-lax $(NB) -q -p no:cacheprovider
+	LFDTEXT_CLAIMS_DIR=$(CURDIR)/_build/claims-nbval LFDTEXT_CLAIMS_CHAPTERS=$(NB) \
+	$(PY) -m pytest tests/test_claims.py -q -p no:cacheprovider
+
 book-strict:
-	rm -rf _build/html _build/.doctrees _build/jupyter_execute
+	rm -rf _build/html _build/.doctrees _build/jupyter_execute $(CLAIMS) $(IPYDIR)
+	mkdir -p $(IPYDIR)/profile_default/startup
+	cp tests/book/claims_startup.py $(IPYDIR)/profile_default/startup/50-lfdtext-claims.py
 	$(repo_config)
-	$(VENV)/bin/jupyter-book build . $(BOOK_CONFIG) -n -W --keep-going
+	IPYTHONDIR=$(CURDIR)/$(IPYDIR) LFDTEXT_CLAIMS_DIR=$(CURDIR)/$(CLAIMS) \
+	LFDTEXT_CLAIMS_HARNESS=$(CURDIR)/tests/book \
+	$(PY) book/build.py --jobs $(BUILD_JOBS) build . $(BOOK_CONFIG) -n -W --keep-going
 
 executed:
-	$(PY) -m pytest tests/book -q -p no:cacheprovider
+	$(PY) -m pytest tests/book tests/test_claims.py -q -p no:cacheprovider
 
 # Renew the reference outputs the executed chapters are compared with
 # (tests/book/outputs), from the last build; commit the diff with the change

@@ -54,6 +54,7 @@ sphinx:
   local_extensions:
     lfdtext_book: book/_ext
     lfdtext_api: book/_ext
+    lfdtext_parallel: book/_ext
   extra_extensions:
     - sphinx.ext.autodoc
     - numpydoc
@@ -126,6 +127,7 @@ sphinx:
       - lfdtext.writing.strokes
       - lfdtext.writing.compound
       - lfdtext.writing.composition
+      - lfdtext.writing.kinematics
       - lfdtext.writing.tp_strokes
       - lfdtext.writing.layout
       - lfdtext.writing.playback

@@ -59,6 +59,11 @@ def _logsumexp(a: np.ndarray, axis: int = -1, keepdims: bool = False) -> np.ndar
     return out if keepdims else np.squeeze(out, axis=axis)
 
 
+#: Largest (components, samples, features) block of the M-step's stacked products
+#: (2**21 numbers, 16 MB).
+_SCATTER_BLOCK = 2 ** 21
+
+
 def _m_step(X: np.ndarray, resp: np.ndarray, reg_covar: float
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Weights, means and covariances maximising the expected log-likelihood.
@@ -74,11 +79,17 @@ def _m_step(X: np.ndarray, resp: np.ndarray, reg_covar: float
     means = (resp.T @ X) / nk[:, None]
     k = means.shape[0]
     covs = np.empty((k, d, d))
+    # the weighted scatter matrices of a block of components in one stacked product
+    # (the same products, slice by slice, as a loop over the components, so the
+    # same results), blocks of at most _SCATTER_BLOCK numbers of (K, N, D) at a time
+    step = max(1, _SCATTER_BLOCK // max(1, n * d))
+    for j in range(0, k, step):
+        block = slice(j, j + step)
+        diff = X[None, :, :] - means[block, None, :]
+        covs[block] = np.matmul(np.swapaxes(resp[:, block].T[:, :, None] * diff, 1, 2), diff)
+    covs /= nk[:, None, None]
     diag = np.arange(d)
-    for j in range(k):
-        diff = X - means[j]
-        covs[j] = (resp[:, j, None] * diff).T @ diff / nk[j]
-        covs[j][diag, diag] += reg_covar
+    covs[:, diag, diag] += reg_covar
     weights = nk / nk.sum()
     return weights, means, covs
 

@@ -52,11 +52,19 @@ def _cumulative_cost(cost: np.ndarray, window: int | None) -> np.ndarray:
         # band around the straight line from (0, 0) to (n-1, m-1)
         centre = i_idx * (m - 1) / max(n - 1, 1)
         cost = np.where(np.abs(j_idx - centre) <= window, cost, np.inf)
+    # An anti-diagonal of a C-ordered matrix is a strided slice of its flat view
+    # (step: the row length minus one), so each diagonal is filled from three
+    # shifted slices of D and one of the cost, without index arrays.
+    flat, c = D.ravel(), np.ascontiguousarray(cost).ravel()
+    w = m + 1                      # row length of D
     for k in range(2, n + m + 1):  # k = i + j in the 1-based padded matrix
-        i = np.arange(max(1, k - m), min(n, k - 1) + 1)
-        j = k - i
-        best = np.minimum(np.minimum(D[i - 1, j - 1], D[i - 1, j]), D[i, j - 1])
-        D[i, j] = cost[i - 1, j - 1] + best
+        i0, i1 = max(1, k - m), min(n, k - 1)
+        f0 = i0 * w + (k - i0)     # flat index of (i0, k - i0) in D
+        f1 = i1 * w + (k - i1) + 1
+        c0 = (i0 - 1) * m + (k - i0 - 1)
+        best = np.minimum(np.minimum(flat[f0 - w - 1:f1 - w - 1:m], flat[f0 - w:f1 - w:m]),
+                          flat[f0 - 1:f1 - 1:m])
+        flat[f0:f1:m] = c[c0:c0 + (i1 - i0) * (m - 1) + 1:max(m - 1, 1)] + best
     return D
 
 

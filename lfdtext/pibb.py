@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -67,7 +67,7 @@ from lfdtext.base import BaseEstimator, SaveLoadMixin
 from lfdtext.persistence import check_psd, check_weights
 from lfdtext.validation import check_array, check_float, check_int, check_random_state
 
-__all__ = ["PIBB", "PIBBHistory", "cost_to_weights"]
+__all__ = ["PIBB", "PIBBHistory", "cost_to_weights", "optimize_lockstep"]
 
 _COVAR_UPDATES = ("pibb", "printed", "decay", "fixed")
 _DEFAULT_DECAY = 0.9
@@ -264,6 +264,10 @@ class PIBB(BaseEstimator):
        algorithms for motor skill acquisition: a comparison".
     """
 
+    history_: PIBBHistory     # set by a run (annotations only: unfitted, they do not exist)
+    mean_: np.ndarray
+    covariance_: np.ndarray
+
     def __init__(self, n_samples: int = 15, *, eliteness: float = 10.0,
                  covar_update: str = "pibb", decay: float | None = None,
                  learning_rate: float | None = None,
@@ -345,6 +349,25 @@ class PIBB(BaseEstimator):
             return V * np.sqrt(np.clip(lam, 0.0, None))
 
     # ---------------------------------------------------------------- running
+    def _start(self, theta0: Any, sigma0: Any, n_updates: int) -> "_Run":
+        """Check the settings and the start; the state of a run before its first update."""
+        decay = self._check_params()
+        lr = (1.0 if self.covar_update == "printed" else _DEFAULT_LEARNING_RATE) \
+            if self.learning_rate is None else check_float(
+            self.learning_rate, "learning_rate", minimum=0.0, maximum=1.0, strict_minimum=True)
+        mean = check_array(theta0, "theta0", ndim=1)
+        P = mean.size
+        n_updates = check_int(n_updates, "n_updates", minimum=1)
+        history = n_updates * int(self.n_samples) * P + (n_updates + 1) * P * (P + 1)
+        if history > MAX_HISTORY_VALUES:   # checked before Sigma (P, P) is built
+            raise ValueError(f"n_updates={n_updates} updates of n_samples={self.n_samples} "
+                             f"samples of {P} parameters need a history of {history:.4g} "
+                             f"values; at most MAX_HISTORY_VALUES = {MAX_HISTORY_VALUES:.0e} "
+                             "(fewer updates, samples or parameters)")
+        Sigma = self._check_sigma0(sigma0, P)
+        return _Run(self, mean, Sigma, check_random_state(self.random_state), n_updates,
+                    decay, lr)
+
     def optimize(self, cost: Callable[[np.ndarray], Any], theta0: Any, sigma0: Any,
                  n_updates: int) -> PIBBHistory:
         """Run ``n_updates`` PIᴮᴮ updates from ``N(theta0, sigma0)``.
@@ -379,52 +402,188 @@ class PIBB(BaseEstimator):
         TypeError
             If ``cost`` is not callable.
         """
-        decay = self._check_params()
-        lr = (1.0 if self.covar_update == "printed" else _DEFAULT_LEARNING_RATE) \
-            if self.learning_rate is None else check_float(
-            self.learning_rate, "learning_rate", minimum=0.0, maximum=1.0, strict_minimum=True)
+        self._check_params()
         if not callable(cost):
             raise TypeError(f"cost must be callable, got {type(cost).__name__}")
-        mean = check_array(theta0, "theta0", ndim=1)
-        P = mean.size
-        n_updates = check_int(n_updates, "n_updates", minimum=1)
-        history = n_updates * int(self.n_samples) * P + (n_updates + 1) * P * (P + 1)
-        if history > MAX_HISTORY_VALUES:   # checked before Sigma (P, P) is built
-            raise ValueError(f"n_updates={n_updates} updates of n_samples={self.n_samples} "
-                             f"samples of {P} parameters need a history of {history:.4g} "
-                             f"values; at most MAX_HISTORY_VALUES = {MAX_HISTORY_VALUES:.0e} "
-                             "(fewer updates, samples or parameters)")
-        Sigma = self._check_sigma0(sigma0, P)
-        rng = check_random_state(self.random_state)
-        K, h = int(self.n_samples), float(self.eliteness)
+        run = self._start(theta0, sigma0, n_updates).allocate()
+        for _ in range(run.n_updates):
+            thetas = run.draw()                                                      # eq 20
+            run.update(self._evaluate(cost, np.vstack([run.mean[None], thetas])))   # eq 21
+        return run.finish(self._evaluate(cost, run.mean[None])[0])
 
-        means = np.empty((n_updates + 1, P))
-        covs = np.empty((n_updates + 1, P, P))
-        samples = np.empty((n_updates, K, P))
-        costs = np.empty((n_updates, K))
-        weights = np.empty((n_updates, K))
-        mean_costs = np.empty(n_updates + 1)
-        for u in range(n_updates):
-            means[u], covs[u] = mean, Sigma
-            thetas = mean + rng.standard_normal((K, P)) @ self._factor(Sigma).T   # eq 20
-            J = self._evaluate(cost, np.vstack([mean[None], thetas]))              # eq 21
-            mean_costs[u] = J[0]
-            J = J[1:]
-            w = np.exp(-h * _relative_costs(J))                                     # eq 22
-            w /= w.sum()
-            samples[u], costs[u], weights[u] = thetas, J, w
-            new_mean = w @ thetas                                                   # eq 23
-            if self.covar_update in ("pibb", "printed"):
-                E = thetas - mean                                                   # old mean
-                S24 = (E * w[:, None]).T @ E                                        # eq 24
-                Sigma = (1.0 - lr) * Sigma + lr * 0.5 * (S24 + S24.T)
-            elif self.covar_update == "decay":
-                Sigma = (decay * decay) * Sigma
-            mean = new_mean
-        means[-1], covs[-1] = mean, Sigma
-        mean_costs[-1] = self._evaluate(cost, mean[None])[0]
-        self.history_ = PIBBHistory(means=means, covariances=covs, samples=samples,
-                                    costs=costs, weights=weights, mean_costs=mean_costs)
-        self.mean_ = mean.copy()
-        self.covariance_ = Sigma.copy()
-        return self.history_
+
+class _Run:
+    """The state of one PIᴮᴮ run between its updates (:meth:`PIBB.optimize`)."""
+
+    def __init__(self, search: PIBB, mean: np.ndarray, Sigma: np.ndarray,
+                 rng: np.random.Generator, n_updates: int, decay: float, lr: float) -> None:
+        self.search, self.mean, self.Sigma, self.rng = search, mean, Sigma, rng
+        self.n_updates, self.decay, self.lr, self.u = n_updates, decay, lr, 0
+        self.K, self.h = int(search.n_samples), float(search.eliteness)
+        self.thetas = np.empty((self.K, mean.size))
+
+    def allocate(self) -> "_Run":
+        """The arrays of the history, filled by :meth:`draw` and :meth:`update`."""
+        K, P, U = self.K, self.mean.size, self.n_updates
+        self.means, self.covs = np.empty((U + 1, P)), np.empty((U + 1, P, P))
+        self.samples, self.costs = np.empty((U, K, P)), np.empty((U, K))
+        self.weights, self.mean_costs = np.empty((U, K)), np.empty(U + 1)
+        return self
+
+    def draw(self) -> np.ndarray:
+        """The samples of the next update (eq 20), shape (K, P)."""
+        self.means[self.u], self.covs[self.u] = self.mean, self.Sigma
+        Z = self.rng.standard_normal((self.K, self.mean.size))
+        self.thetas = self.mean + Z @ PIBB._factor(self.Sigma).T
+        return self.thetas
+
+    def update(self, J: np.ndarray) -> None:
+        """One update from the costs of the mean and of the samples drawn, shape (K + 1,)."""
+        u, thetas, mean = self.u, self.thetas, self.mean
+        self.mean_costs[u] = J[0]
+        J = J[1:]
+        w = np.exp(-self.h * _relative_costs(J))                                    # eq 22
+        w /= w.sum()
+        self.samples[u], self.costs[u], self.weights[u] = thetas, J, w
+        new_mean = w @ thetas                                                       # eq 23
+        covar = self.search.covar_update
+        if covar in ("pibb", "printed"):
+            E = thetas - mean                                                       # old mean
+            S24 = (E * w[:, None]).T @ E                                            # eq 24
+            self.Sigma = (1.0 - self.lr) * self.Sigma + self.lr * 0.5 * (S24 + S24.T)
+        elif covar == "decay":
+            self.Sigma = (self.decay * self.decay) * self.Sigma
+        self.mean = new_mean
+        self.u += 1
+
+    def finish(self, final_cost: float) -> PIBBHistory:
+        """The history, once every update is done and the final mean costs ``final_cost``."""
+        self.means[-1], self.covs[-1] = self.mean, self.Sigma
+        self.mean_costs[-1] = final_cost
+        search = self.search
+        search.history_ = PIBBHistory(means=self.means, covariances=self.covs,
+                                      samples=self.samples, costs=self.costs,
+                                      weights=self.weights, mean_costs=self.mean_costs)
+        search.mean_ = self.mean.copy()
+        search.covariance_ = self.Sigma.copy()
+        return search.history_
+
+
+def optimize_lockstep(searches: Sequence[PIBB], cost: Callable[[np.ndarray], Any],
+                      theta0: Any, sigma0: Any, n_updates: int, *,
+                      sigma0s: Sequence[Any] | None = None) -> list[PIBBHistory]:
+    """Run several independent PIᴮᴮ searches side by side, one cost call per update for all.
+
+    The searches differ only in their random state. Each draws its samples
+    from its own random state, as its :meth:`PIBB.optimize` would, and the
+    updates of all of them are computed at once (batched products), as are
+    the costs of all their samples (one call of ``cost`` per update). Each
+    run is therefore the run :meth:`PIBB.optimize` gives, up to the rounding
+    of the batched products (relative differences of order 1e-13 on the
+    via-point task after 500 updates).
+
+    Parameters
+    ----------
+    searches : sequence of PIBB
+        ``R >= 1`` searches with the same settings but ``random_state``.
+    cost : callable
+        ``cost(thetas)`` with ``thetas`` of shape (R, n, P), run ``r``'s
+        vectors in ``thetas[r]``, returns the (R, n) costs (finite).
+    theta0 : array_like of shape (P,) or (R, P)
+        The initial mean of every run, or of each.
+    sigma0 : float, array_like of shape (P,) or (P, P)
+        As for :meth:`PIBB.optimize`, common to all runs.
+    n_updates : int
+    sigma0s : sequence, optional
+        One ``sigma0`` per search, in place of the common one.
+
+    Returns
+    -------
+    list of PIBBHistory
+        One per search (also its ``history_``, ``mean_`` and ``covariance_``).
+
+    Raises
+    ------
+    TypeError
+        If ``searches`` holds something else than PIBB, or ``cost`` is not callable.
+    ValueError
+        As :meth:`PIBB.optimize`, and if the searches' settings differ or
+        ``theta0`` does not have one row per search.
+    """
+    searches = list(searches)
+    if not searches or not all(isinstance(s, PIBB) for s in searches):
+        raise TypeError("searches must be a non-empty sequence of PIBB")
+    if not callable(cost):
+        raise TypeError(f"cost must be callable, got {type(cost).__name__}")
+    settings = [{k: v for k, v in s.get_params().items() if k != "random_state"}
+                for s in searches]
+    if any(st != settings[0] for st in settings[1:]):
+        raise ValueError("searches must have the same settings (all but random_state)")
+    th0 = check_array(theta0, "theta0", ndim=(1, 2))
+    R = len(searches)
+    if th0.ndim == 2 and th0.shape[0] != R:
+        raise ValueError(f"theta0 must have one row per search ({R}), got shape {th0.shape}")
+    if sigma0s is not None and len(sigma0s) != R:
+        raise ValueError(f"sigma0s must hold one sigma0 per search ({R}), got {len(sigma0s)}")
+    runs = [s._start(th0 if th0.ndim == 1 else th0[r],
+                     sigma0 if sigma0s is None else sigma0s[r], n_updates)
+            for r, s in enumerate(searches)]
+    return _lockstep(runs, cost)
+
+
+def _lockstep(runs: list[_Run], cost: Callable[[np.ndarray], Any]) -> list[PIBBHistory]:
+    """The updates of :func:`optimize_lockstep`, batched over the runs (eqs 20-24)."""
+    first, R = runs[0], len(runs)
+    K, P, U, h, lr = first.K, first.mean.size, first.n_updates, first.h, first.lr
+    covar = first.search.covar_update
+
+    def costs(thetas: np.ndarray) -> np.ndarray:
+        J = check_array(cost(thetas), "cost's return value", ndim=(0, 1, 2), min_rows=0,
+                        allow_nonfinite=True)
+        if J.shape != thetas.shape[:2]:
+            raise ValueError(f"cost must return shape {thetas.shape[:2]} for thetas of shape "
+                             f"{thetas.shape}, got shape {J.shape}")
+        if not np.all(np.isfinite(J)):
+            for r in range(R):
+                PIBB._evaluate(lambda _: J[r], thetas[r])       # names the first bad one
+        return J
+
+    mean = np.array([run.mean for run in runs])                                # (R, P)
+    Sigma = np.array([run.Sigma for run in runs])                              # (R, P, P)
+    means, covs = np.empty((R, U + 1, P)), np.empty((R, U + 1, P, P))
+    samples, weights = np.empty((R, U, K, P)), np.empty((R, U, K))
+    all_costs, mean_costs = np.empty((R, U, K)), np.empty((R, U + 1))
+    for u in range(U):
+        means[:, u], covs[:, u] = mean, Sigma
+        Z = np.stack([run.rng.standard_normal((K, P)) for run in runs])
+        thetas = mean[:, None, :] + Z @ np.swapaxes(_factors(Sigma), 1, 2)       # eq 20
+        J = costs(np.concatenate([mean[:, None, :], thetas], axis=1))           # eq 21
+        mean_costs[:, u], J = J[:, 0], J[:, 1:]
+        w = np.exp(-h * _relative_costs(J))                                      # eq 22
+        w /= w.sum(axis=-1, keepdims=True)
+        samples[:, u], all_costs[:, u], weights[:, u] = thetas, J, w
+        new_mean = np.matmul(w[:, None, :], thetas)[:, 0]                         # eq 23
+        if covar in ("pibb", "printed"):
+            E = thetas - mean[:, None, :]                                         # old mean
+            S24 = np.matmul(np.swapaxes(E * w[..., None], 1, 2), E)               # eq 24
+            Sigma = (1.0 - lr) * Sigma + lr * 0.5 * (S24 + np.swapaxes(S24, 1, 2))
+        elif covar == "decay":
+            Sigma = (first.decay * first.decay) * Sigma
+        mean = new_mean
+    means[:, -1], covs[:, -1] = mean, Sigma
+    mean_costs[:, -1] = costs(mean[:, None, :])[:, 0]
+    out = []
+    for r, run in enumerate(runs):
+        run.means, run.covs, run.samples = means[r], covs[r], samples[r]
+        run.costs, run.weights, run.mean_costs = all_costs[r], weights[r], mean_costs[r]
+        run.mean, run.Sigma = mean[r], Sigma[r]
+        out.append(run.finish(float(mean_costs[r, -1])))
+    return out
+
+
+def _factors(Sigma: np.ndarray) -> np.ndarray:
+    """:meth:`PIBB._factor` of a stack of covariances (R, P, P)."""
+    try:
+        return np.linalg.cholesky(Sigma)
+    except np.linalg.LinAlgError:
+        return np.stack([PIBB._factor(S) for S in Sigma])

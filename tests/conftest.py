@@ -56,6 +56,20 @@ def result(request):
 
 
 @pytest.fixture(scope="session")
+def poem_library():
+    """The stroke library of :func:`lfdtext.writing.default_library` (its default settings),
+    learned once per session for the tests that compare another route to it (by name, or
+    through the on-disk cache); the tests only read it."""
+    import warnings
+
+    from lfdtext.writing import default_library
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # EM convergence notes
+        return default_library()[0]
+
+
+@pytest.fixture(scope="session")
 def dense_multitask():
     """``f(X, Y, Xt, ls, Kf, noise) -> (mean, std, lml, C)``: the multi-task GP by dense
     algebra, the ``nm x nm`` covariance ``C = K^f (x) K^x + D (x) I`` formed and factored

@@ -147,12 +147,72 @@ def test_iiwa_residual_learning_on_held_out_trajectories():
                         "PD + nominal + GPR", "PD + nominal + multi-task GPR"}
     # a dynamics feed-forward term beats PD alone
     assert res["PD + exact rigid body"].ee_rms < res["PD"].ee_rms
-    table = invdyn._tracking_table(tr)
-    assert len(table.rows) == 5 and len(table.columns) <= 7
-    assert table.column("tool RMS (mm)") == [1e3 * r.ee_rms for r in res.values()]
     nm = invdyn._nmse_table(s)
     assert nm.column("joint")[-1] == "mean" and len(nm.columns) <= 7
     assert nm.column("nominal + GPR")[-1] == pytest.approx(np.mean(s["nominal + GPR"]))
+
+
+def test_iiwa_draws_reuse_one_plant_like_fresh_ones():
+    """Draws on one shared plant give what a fresh plant per draw gives."""
+    s = dict(n_train_trajectories=1, n_test_trajectories=1, trajectory_duration=1.0,
+             n_train=20, duration=0.2, n_init=1)
+    draws, first, _ = invdyn.iiwa_draws([3, 4], s)
+    assert list(draws.seeds) == [3, 4] and draws.own_velocity.shape == (2, 3)
+    assert set(draws.ee_rms) == {"PD", "PD + exact rigid body", "PD + nominal rigid body",
+                                 "PD + nominal + GPR", "PD + nominal + multi-task GPR"}
+    for k, seed in enumerate([3, 4]):
+        fresh = invdyn.iiwa_residual_models(1, 1, 20, trajectory_duration=1.0,
+                                            random_state=np.random.default_rng([seed, 0]))
+        for name, v in fresh.nmse.items():
+            np.testing.assert_allclose(draws.nmse[name][k], v, rtol=1e-9)
+    np.testing.assert_array_equal(first.X_train, invdyn.iiwa_residual_models(
+        1, 1, 20, trajectory_duration=1.0, random_state=np.random.default_rng([3, 0])).X_train)
+    with pytest.raises(ValueError, match="seeds"):
+        invdyn.iiwa_draws([], s)
+
+
+def test_iiwa_comparison_against_scipy():
+    """The iiwa readings over draws against scipy's t interval and direct counts."""
+    from scipy import stats
+
+    rng = np.random.default_rng(5)
+    D = 10
+    models = ["nominal rigid body", "exact rigid body (no friction)", "nominal + GPR",
+              "nominal + multi-task GPR"]
+    ctrls = ["PD", "PD + exact rigid body", "PD + nominal rigid body", "PD + nominal + GPR",
+             "PD + nominal + multi-task GPR"]
+    nmse = {k: rng.uniform(0.01, 1.0, size=(D, 7)) for k in models}
+    seen = {k: nmse[k] * rng.uniform(0.5, 1.0, size=(D, 7)) for k in models[2:]}
+    ee = {k: rng.uniform(1e-3, 1e-2, size=D) for k in ctrls}
+    draws = invdyn.IiwaDraws(seeds=np.arange(1, D + 1), nmse=nmse, nmse_seen=seen, ee_rms=ee,
+                             joint_rms={k: np.zeros((D, 7)) for k in ctrls},
+                             own_velocity=np.ones((D, 3), dtype=bool))
+    c = invdyn.iiwa_comparison(draws)
+
+    def t_interval(x):
+        return stats.t.interval(0.95, len(x) - 1, loc=np.mean(x), scale=stats.sem(x))
+
+    x = 1e3 * (ee["PD + nominal + GPR"] - ee["PD + nominal rigid body"])
+    d = c.differences["gpr-nominal"]
+    assert (d.difference.low, d.difference.high) == pytest.approx(t_interval(x), rel=1e-9)
+    assert d.a_lower == int(np.sum(x < 0)) and d.n == D
+    g, m = nmse["nominal + GPR"].mean(1), nmse["nominal + multi-task GPR"].mean(1)
+    assert (c.ratio.low, c.ratio.high) == pytest.approx(t_interval(m / g), rel=1e-9)
+    assert c.differences["nmse"].difference.mean == pytest.approx(np.mean(m - g), rel=1e-12)
+    f = (m - seen["nominal + multi-task GPR"].mean(1)) - (g - seen["nominal + GPR"].mean(1))
+    assert c.differences["flattery"].difference.mean == pytest.approx(f.mean(), rel=1e-12)
+    assert c.nmse_seen["nominal + GPR"].mean == pytest.approx(seen["nominal + GPR"].mean())
+    t = invdyn._draws_tracking_table(c, D)
+    assert t.column("tool RMS (mm)") == pytest.approx([1e3 * ee[k].mean() for k in ctrls])
+    assert len(t.columns) <= 7 and "10 draws" in t.caption
+    n = invdyn._draws_nmse_table(c, D)
+    assert n.column("seen")[:2] == [None, None] and len(n.columns) <= 7
+    assert n.column("nMSE")[2] == pytest.approx(g.mean())
+    with pytest.raises(ValueError):
+        invdyn.iiwa_comparison(invdyn.IiwaDraws(
+            seeds=np.arange(3), nmse={k: v[:3] for k, v in nmse.items()},
+            nmse_seen={k: v[:3] for k, v in seen.items()}, ee_rms={k: v[:3] for k, v in ee.items()},
+            joint_rms={}, own_velocity=np.ones((3, 3), dtype=bool)))
 
 
 def test_full_scale_uses_the_rows_that_exist():

@@ -252,6 +252,34 @@ def test_decision_tree_root_is_the_best_information_gain_by_brute_force():
     assert "log10 Sigma0" in entry.text
 
 
+# ------------------------------------------------------------------- the run, made smaller
+#: The default scale with a smaller grid (the sizes and selectors the bars below read, one
+#: repeat) and the paper's Table 3 settings for 30 updates; the collapse experiment, the
+#: reference demo and the held-out seeds are the default scale's.
+_SMALL = {"approximators": {"LWR": ({"n_basis": (5, 10, 13)}, ("offsets", "offsets+slopes")),
+                            "RBFN": ({"n_basis": (5,)}, ("offsets",))},
+          "sigma0": (1e-2, 1.0), "repeats": 1,
+          "paper_best": {"approximators": ("LWR", "LWPR", "GMR", "IRFRLS"), "n_updates": 30}}
+
+
+@pytest.fixture(scope="module")
+def result():
+    """:func:`ex.run` at the default scale made smaller by :data:`_SMALL` (the patch holds
+    for the tests that read the result)."""
+    import warnings
+
+    import matplotlib.pyplot as plt
+
+    mp = pytest.MonkeyPatch()
+    mp.setitem(ex.SETTINGS, "default", {**ex.SETTINGS["default"], **_SMALL})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # EM convergence notes of GMR
+        res = ex.run("default")
+    yield res
+    mp.undo()
+    plt.close("all")
+
+
 def test_default_run(result):
     assert set(result.tables) == {"reference", "optima", "collapse", "grid", "best", "by_size",
                                   "trees"}
@@ -294,6 +322,70 @@ def test_results_against_the_reference_and_the_paper(result):
     assert min(o.per_step for o in data.optima) < ex.PUBLISHED_BEST["LWR"]
     table = result.tables["best"]
     assert table.column("paper (Table 3)")[:4] == [0.0416, 0.0460, 0.0413, 0.0448]
+
+
+def test_the_papers_table_3_settings_run_on_the_fresh_seeds(result):
+    data = result.data
+    # Munzer, Stulp & Sigaud, Table 3: setting (meta-parameters, blocks, Sigma^init) and cost
+    paper = {"LWR": ({"n_basis": 22}, {"offsets", "positions"}, 1e-2, 0.0416),
+             "LWPR": ({"w_gen": 0.2, "init_D": 1200.0}, {"slopes", "shapes"}, 1e-3, 0.0460),
+             "GMR": ({"n_components": 13}, {"slopes", "offsets", "priors"}, 1e-4, 0.0413),
+             "IRFRLS": ({"n_features": 15, "gamma": 10.0, "regularization": 0.01},
+                        {"positions"}, 1e-3, 0.0448)}
+    assert [pb.approximator for pb in data.paper_best] == list(paper)
+    fresh = [s.seed for s in data.held_out[0].sessions]
+    for pb in data.paper_best:
+        fa, blocks, s0, cost = paper[pb.approximator]
+        assert pb.published == cost == ex.PUBLISHED_BEST[pb.approximator]
+        assert [s.seed for s in pb.sessions] == fresh           # the same seeds for every row
+        for s in pb.sessions:
+            assert s.fa == fa and set(s.selector.split("+")) == blocks and s.sigma0 == s0
+            assert (s.n_updates, s.covar_update, s.learning_rate) == (30, "pibb", 0.05)
+            assert np.isnan(s.optimum) and s.curve.shape == (31,)
+        iv = pb.interval
+        assert iv.n == 10 and iv.mean == pytest.approx(pb.final_costs.mean())
+    # each run is the session of that setting and seed, up to the rounding of the batch
+    gmr = data.paper_best[2].sessions[3]
+    again = ex.session(gmr.point(), gmr.seed)
+    np.testing.assert_allclose(again["curve"], gmr.curve, rtol=1e-8)
+    table = result.tables["best"]
+    assert table.column("paper (Table 3)") == [0.0416, 0.0460, 0.0413, 0.0448, None, None]
+    assert table.column("held-out mean")[:4] == [pb.interval.mean for pb in data.paper_best]
+    assert table.column("approximator")[4:] == ["LWR (grid's best)", "RBFN (grid's best)"]
+
+
+def test_the_grid_runs_its_points_side_by_side_as_run_grid_would_one_by_one():
+    from lfdtext.sweep import run_grid
+
+    from lfdtext.viapoint.grid import layout_grid
+
+    points = layout_grid({"LWR": ({"n_basis": (3,)}, ("offsets",))}, (1e-4, 1e-2, 1.0), 2, 25,
+                         ("pibb",), 0.99, 0.05)
+    assert len({(p["sigma0"], p["repeat"]) for p in points}) == 6       # one group, six runs
+    together = ex._grid_sessions(points, progress=False)
+    alone = run_grid(ex.session, points, progress=False)
+    for s, r in zip(together, alone):
+        assert s.point() == {k: v for k, v in r.items() if k in s.point()}
+        assert s.seed == r["seed"]
+        np.testing.assert_allclose(s.curve, r["curve"], rtol=1e-9)
+        assert s.optimum == pytest.approx(r["optimum"], rel=1e-12)
+
+
+def test_sessions_of_models_of_different_sizes_run_in_groups():
+    from lfdtext.viapoint.grid import sessions_with_optimum
+
+    point = dict(approximator="LWPR", fa={"w_gen": 0.2, "init_D": 1200.0, "n_iter": 1},
+                 selector="offsets", sigma0=1.0, n_updates=5, covar_update="pibb",
+                 decay=None, learning_rate=0.05, repeat=0)
+    seeds = [0, 1, 4]
+    sizes = {ex._model("LWPR", point["fa"], s).fit(
+        *ex.ViapointTask().forcing_targets()).parameter_vector_size("offsets") for s in seeds}
+    assert len(sizes) > 1          # the seeds give models of different sizes: several groups
+    rows = sessions_with_optimum(point, seeds, sigma0s=[1.0, 0.5, 0.25])
+    for seed, s0, row in zip(seeds, (1.0, 0.5, 0.25), rows):
+        alone = ex.session({**point, "sigma0": s0}, seed)
+        np.testing.assert_allclose(row["curve"], alone["curve"], rtol=1e-9)
+        assert row["optimum"] == pytest.approx(alone["optimum"], rel=1e-12, nan_ok=True)
 
 
 def test_eq_24_collapses_and_the_decay_does_not(result):

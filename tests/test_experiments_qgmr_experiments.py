@@ -23,6 +23,12 @@ def test_rollout_matches_closed_form_and_detects_divergence():
     np.testing.assert_allclose(path, q0 * (1 - dt) ** np.arange(30)[:, None], rtol=1e-12)
     path, div = qt.rollout(lambda q: 5 * q, q0, 100, dt, np.full(2, -10.0), np.full(2, 10.0))
     assert div and np.isnan(path[-1]).all() and np.all(np.abs(path[0]) > 0)
+    # a NaN or infinite velocity stops the integration, in a finite and an open box
+    for high in (10.0, np.inf):
+        box = (np.full(2, -high), np.full(2, high))
+        for bad in (np.nan, np.inf):
+            path, div = qt.rollout(lambda q: np.array([bad, 0.0]), q0, 5, dt, *box)
+            assert div and np.array_equal(path[0], q0) and np.isnan(path[1:]).all()
 
 
 def test_velocities_replay_the_data_under_euler():
@@ -115,6 +121,14 @@ def test_full_scale_uses_the_papers_repetitions():
     full = qt.SETTINGS["full"]
     assert full["n_seeds"] == 20 and full["n_seeds_multi"] == 100     # Secs. V-A and V-B
     assert all(Q <= 20 for Q in full["Q"] + full["Q_multi"])
+
+
+def test_q_is_chosen_on_ten_seeds_none_of_them_reported():
+    for scale, cfg in qt.SETTINGS.items():
+        assert cfg["n_validation"] >= 10, scale
+        reported = set(range(max(cfg["n_seeds"], cfg["n_seeds_multi"])))
+        validation = set(range(qt.VALIDATION_SEED0, qt.VALIDATION_SEED0 + cfg["n_validation"]))
+        assert not reported & validation, scale
 
 
 def test_human_like_demonstrations_vary_more_than_the_low_ones():

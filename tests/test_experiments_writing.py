@@ -10,10 +10,13 @@ from lfdtext.experiments.writing import SETTINGS, run, segmentation_accuracy
 from lfdtext.writing import character_distance
 
 
-#: The default settings with a smaller draw for step 5 (the quality over all
-#: characters): these tests check how its tables are made, which the number of
-#: characters drawn does not change; the chapter runs the default draw.
-SMALL_DRAW = {"quality_chars": 24, "n_worst": 4}
+#: The default settings with a smaller step 5 and fewer numbers of Gaussians:
+#: these tests check how the tables are made, which neither the number of
+#: characters drawn, nor the size of the cover (the elements of at least 0.1 %
+#: of the strokes: 13 characters added instead of 26, every stroke type of the
+#: poem among them), nor the K between the first and the last change; the
+#: chapter runs the default settings.
+SMALL_DRAW = {"quality_chars": 12, "n_worst": 4, "min_share": 1e-3, "components": (1, 20)}
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +99,7 @@ def test_segmentation_tables(result):
 
 def test_components_and_distances(result):
     comp = result.tables["components"].rows
-    assert [r[0] for r in comp] == list(SETTINGS["default"]["components"])
+    assert [r[0] for r in comp] == list(SMALL_DRAW["components"])
     # one Gaussian gives a straight line: clearly further from the repeats' mean than 20
     assert comp[0][1] > 10 * comp[-1][1]
     # the generated columns: the second half written with one primitive per stroke
@@ -198,3 +201,73 @@ def test_run_without_teaching_keeps_the_other_chapters_fast():
 
     with pytest.raises(TypeError, match="teaching"):
         compute("default", teaching="no")
+
+
+def test_timed_skeleton_is_minimum_jerk_along_each_piece():
+    """A straight median is one piece run by the minimum-jerk law (closed form) in
+    sqrt(c / 1024) s; two legs at a right angle: the pen rests on the corner, and the pieces
+    last in the ratio of the square roots of their chords."""
+    from lfdtext.experiments.writing import timed_skeleton
+
+    line = np.linspace([100.0, 500.0], [900.0, 500.0], 30)
+    P = timed_skeleton(line)
+    assert len(P) == round(np.sqrt(800.0 / 1024.0) / 0.005) + 1
+    t = np.linspace(0.0, 1.0, len(P))
+    np.testing.assert_allclose((P[:, 0] - 100.0) / 800.0, 10 * t ** 3 - 15 * t ** 4 + 6 * t ** 5,
+                               atol=1e-9)
+    np.testing.assert_allclose(P[:, 1], 500.0)
+    legs = np.vstack([np.linspace([0.0, 0.0], [400.0, 0.0], 60),
+                      np.linspace([400.0, 0.0], [400.0, -225.0], 40)[1:]])
+    P = timed_skeleton(legs)
+    first, second = round(np.sqrt(400.0 / 1024.0) / 0.005), round(np.sqrt(225.0 / 1024.0) / 0.005)
+    assert len(P) == first + second + 1
+    np.testing.assert_allclose(P[first], [400.0, 0.0], atol=1.0)
+    step = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    assert step[first - 1] < 0.01 * step.max() and step[first] < 0.01 * step.max()
+    with pytest.raises(ValueError, match="dt"):
+        timed_skeleton(line, dt=0.0)
+
+
+def test_kinematics_tables(result):
+    """Step 6: the tables from the stored strokes with Student-t intervals (scipy), the
+    per-character means from the rows, and one stroke measured again from scratch."""
+    from scipy import stats
+
+    from lfdtext.datasets import load_hanzi_medians
+    from lfdtext.experiments.writing import (BASELINE, KINEMATICS_SEED, QUALITY_WRITERS,
+                                             timed_skeleton)
+    from lfdtext.writing import synthesize_session
+    from lfdtext.writing.kinematics import log_dimensionless_jerk, profile_distance, speed_profile
+
+    kin = result.data.teaching.kinematics
+    assert kin.chars == POEM_GENERATED and len(kin.chars) >= 10
+    n_strokes = sum(len(m) for m in load_hanzi(POEM_GENERATED).values())
+    assert len(kin.rows) == len(QUALITY_WRITERS) * n_strokes
+    table = {r[0]: r for r in result.tables["kinematics"].rows}
+    assert list(table) == list(QUALITY_WRITERS)
+    assert len(result.tables["kinematics"].columns) <= 7
+    for name in QUALITY_WRITERS:
+        for values, (m, lo, hi) in ((kin.profile[name], table[name][1:4]),
+                                    (kin.jerk_gap[name], table[name][4:7])):
+            half = stats.t.ppf(0.975, len(values) - 1) * stats.sem(values)
+            assert (m, lo, hi) == pytest.approx((values.mean(), values.mean() - half,
+                                                 values.mean() + half))
+        mine = [r for r in kin.rows if r.writer == name and r.char == kin.chars[3]]
+        assert kin.profile[name][3] == pytest.approx(np.mean([r.profile for r in mine]))
+        assert kin.jerk_gap[name][3] == pytest.approx(
+            np.mean([abs(r.jerk - r.demo_jerk) for r in mine]))
+    jerk_rows = {r[0]: r for r in result.tables["kinematics_jerk"].rows}
+    assert list(jerk_rows) == ["demonstrations", *QUALITY_WRITERS]
+    # the baseline's first stroke of the first character, from the loader and a new session
+    session = synthesize_session(POEM_GENERATED, robot=False, repeats=kin.repeats,
+                                 random_state=KINEMATICS_SEED)
+    demos = [session.truth.uv[session.truth.label == k] for k in range(len(session.stroke_char))
+             if session.stroke_char[k] == 0 and session.stroke_number[k] == 0]
+    assert len(demos) == kin.repeats
+    P = timed_skeleton(load_hanzi_medians(POEM_GENERATED[0])[0])
+    row = next(r for r in kin.rows if r.writer == BASELINE and r.char == POEM_GENERATED[0]
+               and r.stroke == 1)
+    assert row.profile == pytest.approx(np.mean([profile_distance(speed_profile(P),
+                                                                  speed_profile(D))
+                                                 for D in demos]))
+    assert row.jerk == pytest.approx(log_dimensionless_jerk(P, smoothing=kin.smoothing))

@@ -77,6 +77,7 @@ LAYERS = {
     "lfdtext.writing.teaching": "writing",
     "lfdtext.writing.layout": "writing",
     "lfdtext.writing.tp_strokes": "writing",
+    "lfdtext.writing.kinematics": "writing",
     # experiments: one module per chapter, plus the framework and the figures' fonts
     "lfdtext.experiments": "experiments",
     "lfdtext.experiments._fonts": "experiments",

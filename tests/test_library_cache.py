@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lfdtext.datasets import CHECKSUMS, DataFileError, data_dir, load_hanzi_medians
-from lfdtext.writing import StrokeLibrary, default_library, library_cache
+from lfdtext.writing import StrokeLibrary, library_cache
 from lfdtext.writing.library_cache import (CACHE_FILE, LibraryCacheWarning, cached_library,
                                            default_cache_dir, library_key)
 
@@ -29,13 +29,14 @@ def _frozen_source():
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """A cache folder filled by a first (timed) call, and the library learned directly."""
+def built(tmp_path_factory, poem_library):
+    """A cache folder filled by a first (timed) call, and the library learned directly
+    (``default_library()[0]``, shared by the session)."""
     folder = tmp_path_factory.mktemp("cache")
     t0 = time.perf_counter()
     first = cached_library(folder)
     elapsed = time.perf_counter() - t0
-    direct = default_library()[0]
+    direct = poem_library
     return folder, first, elapsed, direct
 
 

@@ -88,6 +88,20 @@ def test_fields_are_added_where_no_field_is_active():
     assert b.n_basis_ > a.n_basis_
 
 
+_GRID_PREDICTIONS: dict = {}
+
+
+def _grid_prediction(**params):
+    """``LWPR(**params)`` fitted on the first 200 cross samples, predicted on the grid;
+    fitted once per distinct set of parameters (most settings' first value is the
+    default, so most of the first models below are one and the same)."""
+    model = LWPR(**params)
+    key = tuple(sorted(model.get_params().items()))
+    if key not in _GRID_PREDICTIONS:
+        _GRID_PREDICTIONS[key] = model.fit(X_CROSS[:200], Y_CROSS[:200]).predict(X_GRID)
+    return _GRID_PREDICTIONS[key]
+
+
 @pytest.mark.parametrize("name, a, b", [
     ("w_gen", 0.1, 0.5), ("init_D", 50.0, 400.0), ("init_alpha", 10.0, 500.0),
     ("penalty", 1e-6, 1e-1), ("w_prune", 1.0, 0.3), ("diag_only", True, False),
@@ -96,10 +110,9 @@ def test_fields_are_added_where_no_field_is_active():
     ("shuffle", True, False), ("random_state", 0, 1),
 ])
 def test_every_setting_changes_the_result(name, a, b):
-    X, y = X_CROSS[:200], Y_CROSS[:200]
     kw = dict(w_gen=0.2, init_D=50.0, init_alpha=250.0, n_iter=3, random_state=0)
-    pa = LWPR(**{**kw, name: a}).fit(X, y).predict(X_GRID)
-    pb = LWPR(**{**kw, name: b}).fit(X, y).predict(X_GRID)
+    pa = _grid_prediction(**{**kw, name: a})
+    pb = _grid_prediction(**{**kw, name: b})
     assert not np.allclose(pa, pb)
 
 

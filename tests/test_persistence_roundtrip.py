@@ -526,3 +526,21 @@ def test_every_class_with_save_is_covered():
                 found.add(obj.__name__)
     covered = {type(fitted(name)).__name__ for name in CASES}
     assert len(found) >= 20 and found <= covered, sorted(found - covered)
+
+
+# ---------------------------------------------------------------- metadata
+@pytest.mark.parametrize("name", ["StrokeLibrary", "TPStrokeLibrary"])
+@pytest.mark.parametrize("metadata", ["key", ["key"], 3])
+def test_metadata_that_is_no_dict_is_refused_and_nothing_is_written(name, metadata, tmp_path):
+    model = fitted(name)
+    path = tmp_path / "library.npz"
+    with pytest.raises(TypeError, match=f"metadata must be a dict.*got {type(metadata).__name__}"):
+        model.save(path, metadata=metadata)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["StrokeLibrary", "TPStrokeLibrary"])
+def test_metadata_comes_back_as_saved(name, tmp_path):
+    model = fitted(name)
+    back = type(model).load(model.save(tmp_path / "library.npz", metadata={"key": "abc", "n": 3}))
+    assert back.metadata_ == {"key": "abc", "n": 3}

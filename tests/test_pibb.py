@@ -263,3 +263,55 @@ def test_invalid_settings(kw, match):
 def test_invalid_arguments(args, exc, match):
     with pytest.raises(exc, match=match):
         PIBB(random_state=0).optimize(*args)
+
+
+# ------------------------------------------------------------------ runs side by side
+@pytest.mark.parametrize("settings", [dict(covar_update="pibb", learning_rate=0.2),
+                                      dict(covar_update="printed"),
+                                      dict(covar_update="decay", decay=0.95),
+                                      dict(covar_update="fixed")])
+def test_lockstep_runs_are_the_runs_of_optimize(settings):
+    from lfdtext.pibb import optimize_lockstep
+
+    cost = quadratic([0.75, -0.5, 0.25])
+    theta0 = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0], [-1.0, 0.5, 0.0]])
+    sigma0s = [1.0, 0.3, [0.2, 0.5, 1.0]]
+    calls = []
+
+    def batch(thetas):                        # (R, n, P) -> (R, n): every run in one call
+        calls.append(thetas.shape)
+        return cost(thetas.reshape(-1, 3)).reshape(thetas.shape[:2])
+
+    searches = [PIBB(random_state=s, **settings) for s in (4, 5, 6)]
+    hists = optimize_lockstep(searches, batch, theta0, 1.0, 40, sigma0s=sigma0s)
+    assert calls[:2] == [(3, 16, 3), (3, 16, 3)] and calls[-1] == (3, 1, 3) and len(calls) == 41
+    for r, (h, s0) in enumerate(zip(hists, sigma0s)):
+        alone = PIBB(random_state=4 + r, **settings).optimize(cost, theta0[r], s0, 40)
+        for name in PIBBHistory._NAMES:
+            np.testing.assert_allclose(getattr(h, name), getattr(alone, name), rtol=1e-9,
+                                       atol=1e-14)
+        assert searches[r].history_ is h
+        np.testing.assert_allclose(searches[r].mean_, alone.means[-1], rtol=1e-9)
+
+
+def test_lockstep_refuses_what_it_cannot_run():
+    from lfdtext.pibb import optimize_lockstep
+
+    def batch(thetas):
+        return np.sum(thetas**2, axis=-1)
+
+    with pytest.raises(TypeError, match="searches"):
+        optimize_lockstep([], batch, [0.0], 1.0, 2)
+    with pytest.raises(TypeError, match="cost"):
+        optimize_lockstep([PIBB()], "cost", [0.0], 1.0, 2)
+    with pytest.raises(ValueError, match="same settings"):
+        optimize_lockstep([PIBB(eliteness=5.0), PIBB()], batch, [0.0], 1.0, 2)
+    with pytest.raises(ValueError, match="theta0"):
+        optimize_lockstep([PIBB(), PIBB()], batch, np.zeros((3, 1)), 1.0, 2)
+    with pytest.raises(ValueError, match="sigma0s"):
+        optimize_lockstep([PIBB(), PIBB()], batch, [0.0], 1.0, 2, sigma0s=[1.0])
+    with pytest.raises(ValueError, match="shape"):
+        optimize_lockstep([PIBB()], lambda th: np.zeros(3), [0.0], 1.0, 2)
+    with pytest.raises(ValueError, match="NaN"):
+        optimize_lockstep([PIBB(), PIBB()], lambda th: np.full(th.shape[:2], np.nan), [0.0],
+                          1.0, 2)

@@ -220,23 +220,37 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 
 def _distance_to_surface(points: np.ndarray, V: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Exact distance of each point to a triangle mesh: to the plane where the
-    foot falls inside a triangle (barycentric test), else to its nearest edge."""
+    foot falls inside a triangle (barycentric test), else to its nearest edge.
+
+    Only the triangles that can hold the nearest point are measured: a triangle
+    lies in the ball of radius ``r`` about its centroid, so it is at least
+    ``|p - centroid| - r`` from ``p``, while the nearest centroid bounds the
+    distance from above; the points go in blocks of neighbours (sorted by 1-cm
+    cells), each block against the triangles that pass the bound for one of its
+    points (1 nm of slack for rounding)."""
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     n = np.cross(b - a, c - a)
     keep = np.linalg.norm(n, axis=1) > 1e-14   # degenerate triangles: their edges
     a, b, c, n = a[keep], b[keep], c[keep], n[keep] / np.linalg.norm(n[keep], axis=1,
                                                                        keepdims=True)
+    centre = (a + b + c) / 3.0
+    radius = np.max([np.linalg.norm(v - centre, axis=1) for v in (a, b, c)], axis=0)
+    order = np.lexsort(np.round(points / 0.01).T[::-1])
     out = np.empty(len(points))
-    for lo in range(0, len(points), 64):
-        p = points[lo:lo + 64]
-        h = np.einsum("ptk,tk->pt", p[:, None] - a[None], n)
-        foot = p[:, None] - h[..., None] * n[None]
+    for lo in range(0, len(points), 32):
+        block = order[lo:lo + 32]
+        p = points[block]
+        dc = np.linalg.norm(p[:, None] - centre[None], axis=2)
+        near = np.any(dc - radius <= dc.min(axis=1, keepdims=True) + 1e-9, axis=0)
+        at, bt, ct, nt = a[near], b[near], c[near], n[near]
+        h = np.einsum("ptk,tk->pt", p[:, None] - at[None], nt)
+        foot = p[:, None] - h[..., None] * nt[None]
         inside = np.ones(h.shape, dtype=bool)
-        for u, v in ((a, b), (b, c), (c, a)):
-            inside &= np.einsum("ptk,tk->pt", np.cross(v - u, foot - u[None]), n) >= 0
-        d = np.minimum.reduce([_segment_distance(p, a, b), _segment_distance(p, b, c),
-                               _segment_distance(p, c, a)])
-        out[lo:lo + 64] = np.where(inside, np.abs(h), d).min(axis=1)
+        for u, v in ((at, bt), (bt, ct), (ct, at)):
+            inside &= np.einsum("ptk,tk->pt", np.cross(v - u, foot - u[None]), nt) >= 0
+        d = np.minimum.reduce([_segment_distance(p, at, bt), _segment_distance(p, bt, ct),
+                               _segment_distance(p, ct, at)])
+        out[block] = np.where(inside, np.abs(h), d).min(axis=1)
     return out
 
 

@@ -273,13 +273,11 @@ def test_learned_library_counts_the_taught_kinds():
     assert [s.text for s in sessions] == ["乡乙", "引"]
 
 
-def test_poem_library_by_name_is_the_default_library():
-    from lfdtext.writing import default_library
-
+def test_poem_library_by_name_is_the_default_library(poem_library):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         a = teaching_library("poem")[0]
-        b = default_library()[0]
+    b = poem_library                                   # default_library()[0], learned apart
     assert a.counts_ == b.counts_
     for k in a.primitives_:
         np.testing.assert_allclose(a.primitives_[k].path, b.primitives_[k].path, atol=1e-12)

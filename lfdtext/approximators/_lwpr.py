@@ -224,6 +224,9 @@ class LWPR(MixtureOfLinearModels):
             raise ValueError("init_D must be positive definite") from None
         s["init_D"] = D0
         s["init_M"] = L.T.copy()                          # upper: D = M^T M
+        # the entries of M adapted: the diagonal, or the upper triangle
+        s["adapted"] = (np.eye(d, dtype=bool) if s["diag_only"]
+                        else np.triu(np.ones((d, d), dtype=bool)))
         return s
 
     # ------------------------------------------------------------ state
@@ -267,15 +270,21 @@ class LWPR(MixtureOfLinearModels):
     @staticmethod
     def _project(z: np.ndarray, U: np.ndarray, P: np.ndarray, act: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
-        """PLS projections ``s`` (K, R) of ``z`` (K, d) and the residual inputs (K, R, d)."""
+        """PLS projections ``s`` (K, R) of ``z`` (K, d) and the residual inputs (K, R, d).
+
+        Past the last active projection of every field the projections are 0
+        and the residual stays as it is, so the loop stops there.
+        """
         K, R, d = U.shape
         s = np.zeros((K, R))
-        xres = np.zeros((K, R, d))
+        xres = np.empty((K, R, d))
         zr = z.copy()
-        for j in range(R):
+        n_act = int(act.any(axis=0).sum())                      # act is j < n_reg per field
+        for j in range(n_act):
             xres[:, j] = zr
             s[:, j] = np.einsum("kd,kd->k", U[:, j], zr) * act[:, j]
             zr = zr - P[:, j] * s[:, j, None]
+        xres[:, n_act:] = zr[:, None]
         return s, xres
 
     def _update_one(self, st: dict[str, np.ndarray], s: dict[str, Any], x: np.ndarray,
@@ -283,7 +292,12 @@ class LWPR(MixtureOfLinearModels):
         K = st["c"].shape[0]
         if K:
             dxall = x[None] - st["c"]
-            q = np.einsum("ki,kij,kj->k", dxall, st["D"], dxall)
+            q = None
+            if s["diagonal_D"]:   # the off-diagonal terms are exact zeros: the same sum
+                q = np.einsum("ki,ki,ki->k", dxall, np.diagonal(st["D"], axis1=1, axis2=2),
+                              dxall)
+            if q is None or not np.all(np.isfinite(q)):
+                q = np.einsum("ki,kij,kj->k", dxall, st["D"], dxall)
             wall = np.exp(-0.5 * q)
         else:
             wall = np.zeros(0)
@@ -307,7 +321,10 @@ class LWPR(MixtureOfLinearModels):
 
     def _update_fields(self, st: dict[str, np.ndarray], s: dict[str, Any], x: np.ndarray,
                        y: float, idx: np.ndarray, w: np.ndarray) -> None:
-        f = {k: st[k][idx].copy() for k in _STATE}
+        sel: np.ndarray | slice = idx
+        if idx[-1] - idx[0] + 1 == idx.size:   # consecutive fields: views, written in place
+            sel = slice(int(idx[0]), int(idx[-1]) + 1)
+        f = {k: st[k][sel] for k in _STATE}
         K, d = f["c"].shape
         R = d
         n_reg = f["n_reg"]
@@ -372,7 +389,7 @@ class LWPR(MixtureOfLinearModels):
         f["lam"] = np.where(act, s["tau_lambda"] * f["lam"]
                             + s["final_lambda"] * (1.0 - s["tau_lambda"]), f["lam"])
         for name in _STATE:
-            st[name][idx] = f[name]
+            st[name][sel] = f[name]
 
     @staticmethod
     def _add_projections(f: dict[str, np.ndarray], s: dict[str, Any], rows: np.ndarray,
@@ -428,9 +445,8 @@ class LWPR(MixtureOfLinearModels):
         pen = s["penalty"] / d
         dwdq = -0.5 * w
         Mdx = np.einsum("kij,kj->ki", M, dx)
-        upper = np.triu(np.ones((d, d), dtype=bool))
-        if s_diag := bool(s["diag_only"]):
-            upper = np.eye(d, dtype=bool)
+        upper = s["adapted"]
+        s_diag = s["diag_only"]
         dwdM = 2.0 * dwdq[:, None, None] * Mdx[:, :, None] * dx[:, None, :]
         dJ2dM = 4.0 * pen * (M @ D)
         dJdM = (w / W)[:, None, None] * dJ2dM + dwdM * dJ1dw[:, None, None]
@@ -504,6 +520,7 @@ class LWPR(MixtureOfLinearModels):
         s = self._settings(d)
         rng = check_random_state(self.random_state)
         st = self._empty_state(d)
+        s["diagonal_D"] = s["diag_only"]
         for _ in range(s["n_iter"]):
             order = rng.permutation(len(Xa)) if self.shuffle else np.arange(len(Xa))
             for i in order:
@@ -535,6 +552,10 @@ class LWPR(MixtureOfLinearModels):
         else:
             st, seen = self._empty_state(d), 0
         s = self._settings(d)
+        # diag_only keeps diagonal metrics diagonal (new fields and updates alike)
+        s["diagonal_D"] = s["diag_only"] and bool(np.all(
+            st["D"] == np.einsum("ki,ij->kij", np.diagonal(st["D"], axis1=1, axis2=2),
+                                 np.eye(d))))
         for i in range(len(Xa)):
             self._update_one(st, s, Xa[i], float(ya[i, 0]))
         self.state_ = st

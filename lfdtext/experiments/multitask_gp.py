@@ -23,7 +23,8 @@ Beyond the paper, the learned models drive the feed-forward term of a
 simulated iiwa (:func:`compute_iiwa`). Its training torques are MuJoCo's
 own (:func:`simulated_torques`: ``mj_inverse`` on the simulated plant, with
 dry friction, plus sensor noise), and the models are scored on whole
-excitation trajectories that no training row comes from.
+excitation trajectories that no training row comes from, on independent draws
+(:func:`iiwa_draws`, :data:`IIWA_SEED0`) paired by draw (:func:`iiwa_comparison`).
 """
 from __future__ import annotations
 
@@ -52,7 +53,8 @@ __all__ = [
     "learning_curves", "sarcos_session", "SarcosCurves", "SizeComparison", "size_comparisons", "plot_learning_curves", "IIWA_DT", "simulated_torques",
     "iiwa_dataset",
     "iiwa_residual_models", "nominal_torques",
-    "tracking_comparison", "plot_tracking", "SarcosData", "IiwaModels", "Tracking", "IiwaData", "MultitaskGPData",
+    "tracking_comparison", "plot_tracking", "SarcosData", "IiwaPlant", "iiwa_plant",
+    "IIWA_SEED0", "iiwa_draws", "IiwaDraws", "iiwa_comparison", "IiwaComparison", "IiwaModels", "Tracking", "IiwaData", "MultitaskGPData",
     "compute_sarcos", "compute_iiwa", "run_sarcos", "run_iiwa", "compute", "tables", "figures", "run",
 ]
 
@@ -384,6 +386,63 @@ class IiwaData:
     settings: dict[str, object]
     models: IiwaModels
     tracking: Tracking
+    draws: IiwaDraws
+    comparison: IiwaComparison | None
+
+
+@dataclass(frozen=True)
+class IiwaDraws:
+    """What :func:`iiwa_draws` returns: the iiwa study on independent draws.
+
+    Attributes
+    ----------
+    seeds : ndarray of int, shape (D,)
+        The seed of each draw.
+    nmse, nmse_seen : dict of str to ndarray (D, 7)
+        :attr:`IiwaModels.nmse` and :attr:`IiwaModels.nmse_seen` of each draw.
+    ee_rms : dict of str to ndarray (D,)
+        Per controller of :func:`tracking_comparison`, the tool's RMS position
+        error (m) on the draw's tracked trajectory.
+    joint_rms : dict of str to ndarray (D, 7)
+        The RMS joint errors (rad) of the same runs.
+    own_velocity : ndarray of bool, shape (D, 3)
+        For wrist joints 5-7: is the shortest of the joint's GPR length scales
+        over the seven velocities that of its own velocity?
+    """
+
+    seeds: np.ndarray
+    nmse: dict[str, np.ndarray]
+    nmse_seen: dict[str, np.ndarray]
+    ee_rms: dict[str, np.ndarray]
+    joint_rms: dict[str, np.ndarray]
+    own_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class IiwaComparison:
+    """The readings of :class:`IiwaDraws` over its draws (:func:`iiwa_comparison`).
+
+    Attributes
+    ----------
+    nmse, nmse_seen : dict of str to Interval
+        Mean over the joints of each torque model's nMSE on the held-out
+        (``nmse``) and on the unused training-trajectory rows (``nmse_seen``).
+    ratio : Interval
+        Multi-task residual's mean nMSE over GPR's, per draw.
+    ee_rms_mm : dict of str to Interval
+        Tool RMS error (mm) per controller.
+    differences : dict of str to PairedDifference
+        Paired by draw: ``"nmse"`` multi-task minus GPR; ``"flattery"`` the
+        multi-task GP's held-out minus seen nMSE minus GPR's; tool RMS errors
+        ``"gpr-nominal"``, ``"mtgp-nominal"``, ``"gpr-mtgp"``,
+        ``"nominal-exact"`` and ``"exact-pd"`` (first controller minus second).
+    """
+
+    nmse: dict[str, Interval]
+    nmse_seen: dict[str, Interval]
+    ratio: Interval
+    ee_rms_mm: dict[str, Interval]
+    differences: dict[str, PairedDifference]
 
 
 @dataclass(frozen=True)
@@ -430,16 +489,26 @@ def run_sarcos(scale: str = "default", progress: bool = False, *, n_jobs: int = 
 # --------------------------------------------------------------------------
 # beyond the paper: the learned model in the loop of a simulated iiwa
 # --------------------------------------------------------------------------
-#: Settings of the iiwa experiment per scale: excitation trajectories for
-#: training and for testing (each ``trajectory_duration`` seconds at 100 Hz),
-#: training rows drawn from the training trajectories, the length of the
-#: tracked trajectory (``duration``) and the optimiser starts (``n_init``).
+#: Settings of the iiwa experiment per scale: ``n_draws`` independent draws, each
+#: with its own excitation trajectories for training and for testing (each
+#: ``trajectory_duration`` seconds at 100 Hz), its ``n_train`` training rows drawn from
+#: the training trajectories, its own tracked trajectory (``duration`` seconds) and its
+#: own optimiser starts (``n_init``). The default ``n_train`` = 100 was set by cost, not
+#: by accuracy: on three trial draws (seeds 1000-1002, not reported) one draw's two fits
+#: took 0.5-0.7 s at n = 100 and 3.0-4.1 s at n = 250 (one thread), and the multi-task
+#: residual's held-out nMSE was 3.3, 3.4 and 5.2 times GPR's at n = 100 against 4.4,
+#: 4.4 and 7.0 at n = 250.
 IIWA_SETTINGS: dict[str, dict[str, Any]] = {
-    "default": dict(n_train_trajectories=3, n_test_trajectories=2, trajectory_duration=10.0,
-                    n_train=250, duration=4.0, n_init=1),
-    "full": dict(n_train_trajectories=8, n_test_trajectories=4, trajectory_duration=10.0,
-                 n_train=800, duration=10.0, n_init=2),
+    "default": dict(n_draws=10, n_train_trajectories=3, n_test_trajectories=2,
+                    trajectory_duration=10.0, n_train=100, duration=4.0, n_init=1),
+    "full": dict(n_draws=10, n_train_trajectories=8, n_test_trajectories=4,
+                 trajectory_duration=10.0, n_train=800, duration=10.0, n_init=2),
 }
+
+#: Seed of the first reported iiwa draw; draw ``k`` is seeded ``IIWA_SEED0 + k``. Seed
+#: 0 (the draw the chapter's settings were first looked at) and the trial seeds
+#: 1000-1002 of :data:`IIWA_SETTINGS` are not among the reported ones.
+IIWA_SEED0 = 1
 
 #: Link-mass errors of the nominal rigid-body model (scale on each link's mass and inertia).
 NOMINAL_MASS_SCALE = np.array([1.3, 0.7, 1.3, 0.7, 1.3, 0.7, 1.3])
@@ -512,7 +581,8 @@ def iiwa_dataset(sim: Any, n_trajectories: int, duration: float = 10.0, *,
 def iiwa_residual_models(n_train_trajectories: int = 3, n_test_trajectories: int = 2,
                          n_train: int = 250, *, trajectory_duration: float = 10.0,
                          n_init: int = 1, noise_std: float = 0.2,
-                         random_state: Any = 0) -> IiwaModels:
+                         random_state: Any = 0, plant: IiwaPlant | None = None
+                         ) -> IiwaModels:
     """Learn the iiwa's torque residual over a nominal rigid-body model.
 
     The "true" arm is the MuJoCo plant (:class:`lfdtext.robot.MujocoArm` of
@@ -522,25 +592,25 @@ def iiwa_residual_models(n_train_trajectories: int = 3, n_test_trajectories: int
     friction. GPR and the multi-task GP learn ``tau_measured -
     tau_nominal(q, v, a)`` from ``n_train`` rows drawn at random from the
     training trajectories, and are scored on whole held-out trajectories.
+    ``plant`` (:func:`iiwa_plant`) reuses arms and simulator built once for
+    several draws; by default they are built here and the simulator closed.
 
     Returns
     -------
     IiwaModels
     """
-    # lazy: MuJoCo (with its GL set-up) is loaded only by the experiments that simulate
-    from lfdtext.robot.simulation import MujocoArm   # lazy: it loads MuJoCo
-
     n_tr = check_int(n_train_trajectories, "n_train_trajectories", minimum=1)
     n_te = check_int(n_test_trajectories, "n_test_trajectories", minimum=1)
     rng = check_random_state(random_state)
-    arm = iiwa()
-    nominal = arm.with_mass_scale(NOMINAL_MASS_SCALE)
-    sim = MujocoArm(arm)
+    own = plant is None
+    plant = iiwa_plant() if plant is None else plant
+    arm, nominal = plant.arm, plant.nominal
     try:
-        X, Y, traj = iiwa_dataset(sim, n_tr + n_te, trajectory_duration, noise_std=noise_std,
-                                  random_state=rng)
+        X, Y, traj = iiwa_dataset(plant.sim, n_tr + n_te, trajectory_duration,
+                                  noise_std=noise_std, random_state=rng)
     finally:
-        sim.close()
+        if own:
+            plant.sim.close()
     pool = np.flatnonzero(traj < n_tr)
     te = np.flatnonzero(traj >= n_tr)
     n_train = check_int(n_train, "n_train", minimum=2, maximum=pool.size)
@@ -568,6 +638,27 @@ def iiwa_residual_models(n_train_trajectories: int = 3, n_test_trajectories: int
                       trajectory_test=traj[te], nmse=scores, nmse_seen=seen_scores)
 
 
+@dataclass(frozen=True)
+class IiwaPlant:
+    """The arms and the simulator of the iiwa study, built once for all draws:
+    the true arm, the nominal model (:data:`NOMINAL_MASS_SCALE`) and the
+    MuJoCo plant of the true arm (a :class:`~lfdtext.robot.simulation.MujocoArm`)."""
+
+    arm: "Arm"
+    nominal: "Arm"
+    sim: Any
+
+
+def iiwa_plant() -> IiwaPlant:
+    """:class:`IiwaPlant` of :func:`lfdtext.robot.iiwa` (close its ``sim`` when done)."""
+    # lazy: MuJoCo (with its GL set-up) is loaded only by the experiments that simulate
+    from lfdtext.robot.simulation import MujocoArm   # lazy: it loads MuJoCo
+
+    arm = iiwa()
+    return IiwaPlant(arm=arm, nominal=arm.with_mass_scale(NOMINAL_MASS_SCALE),
+                     sim=MujocoArm(arm))
+
+
 def _joint_nmse(y_true: np.ndarray, y_pred: np.ndarray) -> np.ndarray:
     """:func:`lfdtext.gp.nmse` per joint, as an array."""
     return np.asarray(nmse(y_true, y_pred), dtype=float)
@@ -580,13 +671,15 @@ def nominal_torques(arm: Any, X: np.ndarray) -> np.ndarray:
 
 
 def tracking_comparison(models: IiwaModels, duration: float = 4.0,
-                        random_state: Any = 123) -> Tracking:
+                        random_state: Any = 123, sim: Any = None) -> Tracking:
     """Track one unseen excitation trajectory in MuJoCo with five feed-forward terms.
 
     Controllers: PD alone; PD + exact rigid-body model (true masses, no
     friction), as a reference; PD + nominal rigid-body model (wrong masses);
     PD + nominal + GPR residual; PD + nominal + multi-task GPR residual. The
-    feed-forward torque is computed on the reference trajectory.
+    feed-forward torque is computed on the reference trajectory. ``sim``: a
+    :class:`~lfdtext.robot.simulation.MujocoArm` of ``models.arm`` to reuse
+    (kept open); by default one is built here and closed.
 
     Returns
     -------
@@ -612,13 +705,15 @@ def tracking_comparison(models: IiwaModels, duration: float = 4.0,
         "PD + nominal + GPR": with_residual(gpr),
         "PD + nominal + multi-task GPR": with_residual(mtgp),
     }
-    sim = MujocoArm(arm)
+    own = sim is None
+    sim = MujocoArm(arm) if sim is None else sim
     try:
         with single_blas_thread():
             results = {name: sim.track(t, q, v, a, feedforward=ff)
                        for name, ff in controllers.items()}
     finally:
-        sim.close()
+        if own:
+            sim.close()
     return Tracking(t=t, results=results)
 
 
@@ -650,47 +745,144 @@ def plot_tracking(tracking: Tracking) -> Any:
     return fig
 
 
-def _tracking_table(tracking: Tracking) -> Table:
-    rows: list[Sequence[Any]] = [[name, float(1e3 * r.ee_rms), float(1e3 * r.ee_max),
-             float(1e3 * np.mean(r.joint_rms)), float(1e3 * np.max(r.joint_rms))]
-            for name, r in tracking.results.items()]
-    return Table(["controller", "tool RMS (mm)", "tool max (mm)", "joint RMS mean (mrad)",
-                  "joint RMS max (mrad)"], rows,
-                 caption="iiwa in MuJoCo: tracking error of one unseen trajectory (joint "
-                         "RMS errors: mean and largest over the seven joints)",
-                 name="tbl-multitask_gp-iiwa-tracking")
-
-
-def _nmse_table(scores: dict[str, np.ndarray]) -> Table:
+def _nmse_table(scores: dict[str, np.ndarray], n_draws: int = 1) -> Table:
+    """nMSE per joint and torque model (``scores``: one draw's, or a mean over
+    ``n_draws`` draws)."""
     names = list(scores)
     rows: list[Sequence[Any]] = [[str(j + 1), *[float(scores[k][j]) for k in names]]
                                  for j in range(7)]
     rows.append(["mean", *[float(np.mean(scores[k])) for k in names]])
+    over = "" if n_draws == 1 else f", mean over {n_draws} draws"
     return Table(["joint", *names], rows,
                  caption="iiwa: nMSE of the predicted joint torques on the held-out "
-                         "trajectories, per torque model",
+                         f"trajectories, per torque model{over}",
                  name="tbl-multitask_gp-iiwa-nmse")
 
 
-def compute_iiwa(scale: str = "default", progress: bool = False) -> IiwaData:
-    """Residual GPR / multi-task GPR on the iiwa and their use in computed-torque tracking."""
-    s = IIWA_SETTINGS[check_scale(scale)]
-    bar = tqdm(total=2, disable=not progress, desc="iiwa GP control")
+def _iiwa_draw(plant: IiwaPlant, s: dict[str, Any], seed: int
+               ) -> tuple[IiwaModels, Tracking]:
+    """One draw of the iiwa study: its data, residual models and tracking run."""
     models = iiwa_residual_models(s["n_train_trajectories"], s["n_test_trajectories"],
                                   s["n_train"], trajectory_duration=s["trajectory_duration"],
-                                  n_init=s["n_init"])
-    bar.update()
-    tracking = tracking_comparison(models, duration=s["duration"])
-    bar.update()
-    bar.close()
-    return IiwaData(settings=dict(s), models=models, tracking=tracking)
+                                  n_init=s["n_init"], plant=plant,
+                                  random_state=np.random.default_rng([seed, 0]))
+    tracking = tracking_comparison(models, duration=s["duration"], sim=plant.sim,
+                                   random_state=np.random.default_rng([seed, 1]))
+    return models, tracking
+
+
+def iiwa_draws(seeds: Sequence[int], settings: dict[str, Any], *, progress: bool = False
+               ) -> tuple[IiwaDraws, IiwaModels, Tracking]:
+    """The iiwa study (:func:`iiwa_residual_models`, :func:`tracking_comparison`) on one
+    independent draw per seed: its own data, training rows, optimiser starts and
+    tracked trajectory. The arms and the simulator are built once (:func:`iiwa_plant`).
+
+    Returns
+    -------
+    draws : IiwaDraws
+    models, tracking
+        The first draw's, for its figure.
+    """
+    seeds = [check_int(k, "seeds", minimum=0) for k in seeds]
+    if not seeds:
+        raise ValueError("seeds must hold at least one seed")
+    plant = iiwa_plant()
+    runs = []
+    try:
+        for seed in tqdm(seeds, disable=not progress, desc="iiwa draws"):
+            runs.append(_iiwa_draw(plant, settings, seed))
+    finally:
+        plant.sim.close()
+    mods, tracks = [r[0] for r in runs], [r[1] for r in runs]
+    own = np.array([[int(np.argmin(m.gpr.length_scale_[j, 7:14])) == j for j in (4, 5, 6)]
+                    for m in mods])
+    draws = IiwaDraws(
+        seeds=np.array(seeds), own_velocity=own,
+        nmse={k: np.array([m.nmse[k] for m in mods]) for k in mods[0].nmse},
+        nmse_seen={k: np.array([m.nmse_seen[k] for m in mods]) for k in mods[0].nmse_seen},
+        ee_rms={k: np.array([float(t.results[k].ee_rms) for t in tracks])
+                for k in tracks[0].results},
+        joint_rms={k: np.array([t.results[k].joint_rms for t in tracks])
+                   for k in tracks[0].results})
+    return draws, mods[0], tracks[0]
+
+
+_GPR, _MTGP = "nominal + GPR", "nominal + multi-task GPR"
+_PAIRS = {"gpr-nominal": ("PD + nominal + GPR", "PD + nominal rigid body"),
+          "mtgp-nominal": ("PD + nominal + multi-task GPR", "PD + nominal rigid body"),
+          "gpr-mtgp": ("PD + nominal + GPR", "PD + nominal + multi-task GPR"),
+          "nominal-exact": ("PD + nominal rigid body", "PD + exact rigid body"),
+          "exact-pd": ("PD + exact rigid body", "PD")}
+
+
+def iiwa_comparison(draws: IiwaDraws) -> IiwaComparison:
+    """:class:`IiwaComparison` of the draws (at least 10)."""
+    mean = {k: v.mean(axis=1) for k, v in draws.nmse.items()}
+    seen = {k: v.mean(axis=1) for k, v in draws.nmse_seen.items()}
+    ee = {k: 1e3 * v for k, v in draws.ee_rms.items()}
+    diffs = {name: paired_difference(ee[a], ee[b]) for name, (a, b) in _PAIRS.items()}
+    diffs["nmse"] = paired_difference(mean[_MTGP], mean[_GPR])
+    diffs["flattery"] = paired_difference(mean[_MTGP] - seen[_MTGP], mean[_GPR] - seen[_GPR])
+    return IiwaComparison(nmse={k: mean_interval(v) for k, v in mean.items()},
+                          nmse_seen={k: mean_interval(v) for k, v in seen.items()},
+                          ratio=mean_interval(mean[_MTGP] / mean[_GPR]),
+                          ee_rms_mm={k: mean_interval(v) for k, v in ee.items()},
+                          differences=diffs)
+
+
+def _draws_tracking_table(c: IiwaComparison, n_draws: int) -> Table:
+    """Tool RMS error per controller over the draws, with its 95 % interval."""
+    rows: list[Sequence[Any]] = [[name, iv.mean, iv.low, iv.high]
+                                 for name, iv in c.ee_rms_mm.items()]
+    return Table(["controller", "tool RMS (mm)", "low", "high"], rows,
+                 labels={"low": "95 % low", "high": "95 % high"},
+                 caption=f"iiwa in MuJoCo: the tool's RMS tracking error of an unseen "
+                         f"trajectory, mean over {n_draws} draws (each with its own data, "
+                         "fits and tracked trajectory) with its 95 % interval",
+                 name="tbl-multitask_gp-iiwa-tracking")
+
+
+def _draws_nmse_table(c: IiwaComparison, n_draws: int) -> Table:
+    """Mean torque nMSE per model over the draws, held-out and seen rows."""
+    rows: list[Sequence[Any]] = []
+    for name, iv in c.nmse.items():
+        seen = c.nmse_seen.get(name)
+        rows.append([name, iv.mean, iv.low, iv.high, None if seen is None else seen.mean])
+    return Table(["model", "nMSE", "low", "high", "seen"], rows,
+                 labels={"nMSE": "held-out nMSE", "low": "95 % low", "high": "95 % high",
+                         "seen": "nMSE, unused training rows"},
+                 caption=f"iiwa: torque nMSE (mean over the joints) on the held-out "
+                         f"trajectories, mean over {n_draws} draws with its 95 % interval, "
+                         "and on the training trajectories' unused rows (a dash: the "
+                         "rigid-body models learn nothing, so it is not computed)",
+                 name="tbl-multitask_gp-iiwa-models")
+
+
+def compute_iiwa(scale: str = "default", progress: bool = False) -> IiwaData:
+    """Residual GPR / multi-task GPR on the iiwa and their use in computed-torque tracking,
+    on ``n_draws`` draws seeded from :data:`IIWA_SEED0`."""
+    s = IIWA_SETTINGS[check_scale(scale)]
+    seeds = range(IIWA_SEED0, IIWA_SEED0 + int(s["n_draws"]))
+    draws, models, tracking = iiwa_draws(seeds, s, progress=progress)
+    comparison = iiwa_comparison(draws) if len(draws.seeds) >= MIN_DRAWS else None
+    return IiwaData(settings=dict(s), models=models, tracking=tracking, draws=draws,
+                    comparison=comparison)
+
+
+def _iiwa_tables(data: IiwaData) -> dict[str, Table]:
+    n = len(data.draws.seeds)
+    out = {"iiwa_nmse": _nmse_table({k: v.mean(axis=0) for k, v in data.draws.nmse.items()},
+                                    n)}
+    if data.comparison is not None:
+        out["iiwa_models"] = _draws_nmse_table(data.comparison, n)
+        out["iiwa_tracking"] = _draws_tracking_table(data.comparison, n)
+    return out
 
 
 def run_iiwa(scale: str = "default", progress: bool = False) -> Result:
-    """:func:`compute_iiwa` with its tables and figure."""
+    """:func:`compute_iiwa` with its tables and figure (the figure: the first draw)."""
     data = compute_iiwa(scale, progress)
-    return Result(tables={"iiwa_nmse": _nmse_table(data.models.nmse),
-                          "iiwa_tracking": _tracking_table(data.tracking)},
+    return Result(tables=_iiwa_tables(data),
                   figures={"iiwa_tracking": plot_tracking(data.tracking)}, data=data)
 
 
@@ -708,10 +900,9 @@ def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
 
 def tables(data: MultitaskGPData) -> dict[str, Table]:
     """Tables ``sarcos_nmse``, ``sarcos_comparison`` and ``sarcos_parts`` (with 10 or
-    more training sets per size), ``iiwa_nmse`` and ``iiwa_tracking``."""
-    return {**_sarcos_tables(data.sarcos),
-            "iiwa_nmse": _nmse_table(data.iiwa.models.nmse),
-            "iiwa_tracking": _tracking_table(data.iiwa.tracking)}
+    more training sets per size), ``iiwa_nmse``, and ``iiwa_models`` and
+    ``iiwa_tracking`` (with 10 or more draws)."""
+    return {**_sarcos_tables(data.sarcos), **_iiwa_tables(data.iiwa)}
 
 
 def figures(data: MultitaskGPData) -> dict[str, Any]:

@@ -22,7 +22,8 @@ measures
 * a grid of learning sessions (approximator x its meta-parameters x parameter
   subset x initial exploration x repeats; the paper's Table 2) through
   :func:`lfdtext.sweep.run_grid`, reduced at the default scale and the paper's
-  full grid at ``"full"``, with the best setting per approximator beside the
+  full grid at ``"full"``, with the best setting per approximator and the paper's own
+  best settings (:data:`lfdtext.viapoint.grid.TABLE3`, run on the fresh seeds) beside the
   paper's Table 3 and the exact optimum of each session's parameterisation,
   the learning curves of the best 10 % of the sessions (Fig. 5), the
   sensitivity to the meta-parameters (Fig. 7) and decision trees over the
@@ -40,6 +41,7 @@ no mean cost along a learning curve may lie below it.
 """
 from __future__ import annotations
 
+import json
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -51,11 +53,12 @@ from lfdtext.approximators import LWR, RBFN
 from lfdtext.experiments import Result, Table, check_scale, mean_interval, register
 from lfdtext.experiments._figures import closed, pyplot
 from lfdtext.experiments._stats import Interval
-from lfdtext.pibb import PIBB, PIBBHistory
-from lfdtext.sweep import run_grid
+from lfdtext.pibb import PIBB, PIBBHistory, optimize_lockstep
+from lfdtext.sweep import run_grid, session_seed
 from lfdtext.viapoint import (ViapointTask, check_not_below_optimum, make_approximator,
                               reference_demo_costs)
-from lfdtext.viapoint.grid import PAPER_SIGMA0, TABLE2, layout_grid, session_with_optimum
+from lfdtext.viapoint.grid import (PAPER_SIGMA0, TABLE2, TABLE3, layout_grid,
+                                   session_with_optimum, sessions_with_optimum)
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -72,6 +75,7 @@ __all__ = [
     "Setting",
     "SizeBest",
     "HeldOut",
+    "PaperBest",
     "CollapseRun",
     "Optimum",
     "TreeSplit",
@@ -104,8 +108,10 @@ __all__ = [
     "plot_decision_trees",
 ]
 
-#: Table 3 of the paper: best final cost per approximator (RBFN has no row).
-PUBLISHED_BEST = {"LWR": 0.0416, "LWPR": 0.0460, "GMR": 0.0413, "IRFRLS": 0.0448}
+#: Table 3 of the paper (Munzer, Stulp & Sigaud): best final cost per approximator (RBFN has
+#: no row), of the settings in :data:`lfdtext.viapoint.grid.TABLE3`; the paper's own runs,
+#: not re-measurable offline.
+PUBLISHED_BEST = {name: row[3] for name, row in TABLE3.items()}
 
 #: Costs of the reference implementation dmpbbo on its own 2-D via-point demo, one per seed
 #: (numpy's global generator seeded 0-9): the cost of the mean at its last evaluation, which
@@ -152,7 +158,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
             "LWR": ({"n_basis": (3, 5, 7, 10, 13)}, ("offsets", "offsets+slopes")),
             "RBFN": ({"n_basis": (3, 5, 7, 10, 13)}, ("offsets",)),
         },
-        sigma0=(1e-2, 1.0),
+        sigma0=PAPER_SIGMA0 + (1.0,),
         repeats=2,
         n_updates=500,
         covariance=("decay", "pibb"),
@@ -161,6 +167,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
         collapse=dict(n_basis=5, selector="offsets", sigma0=(1e-4, 1e-3, 1e-2, 1.0),
                       n_seeds=10, n_updates=500),
         held_out=dict(first_seed=10_000, repeats=10, by_size=("LWR",)),
+        paper_best=dict(approximators=tuple(TABLE3), n_updates=500),
         reference_seeds=10,
         pibb_2d=dict(theta0=(4.0, 3.0), sigma0=1.0, n_updates=30),
         top_fraction=0.10,
@@ -176,6 +183,7 @@ SETTINGS: dict[str, dict[str, Any]] = {
         collapse=dict(n_basis=5, selector="offsets", sigma0=(1e-4, 1e-3, 1e-2, 1.0),
                       n_seeds=10, n_updates=1000),
         held_out=dict(first_seed=10_000, repeats=10, by_size=tuple(TABLE2)),
+        paper_best=dict(approximators=tuple(TABLE3), n_updates=1000),
         reference_seeds=10,
         pibb_2d=dict(theta0=(4.0, 3.0), sigma0=1.0, n_updates=30),
         top_fraction=0.10,
@@ -289,11 +297,9 @@ class SizeBest:
     optimum: float
 
 
-@dataclass(frozen=True)
-class HeldOut:
-    """A selected setting re-run on fresh seeds (:func:`held_out`)."""
+class _FreshSeeds:
+    """The final costs of sessions on the fresh seeds, and their interval."""
 
-    setting: Setting
     sessions: tuple[Session, ...]
 
     @property
@@ -305,6 +311,33 @@ class HeldOut:
     def interval(self) -> Interval:
         """Mean final cost with its 95 % interval over the fresh seeds."""
         return mean_interval(self.final_costs)
+
+
+@dataclass(frozen=True)
+class HeldOut(_FreshSeeds):
+    """A selected setting re-run on fresh seeds (:func:`held_out`)."""
+
+    setting: Setting
+    sessions: tuple[Session, ...]
+
+
+@dataclass(frozen=True)
+class PaperBest(_FreshSeeds):
+    """The paper's best setting of one approximator (its Table 3) run on the fresh seeds.
+
+    ``published`` is the paper's final cost for it (:data:`PUBLISHED_BEST`);
+    ``sessions`` one per fresh seed, all of the same setting.
+    """
+
+    approximator: str
+    published: float
+    sessions: tuple[Session, ...]
+
+    @property
+    def setting(self) -> str:
+        """The setting in words, e.g. "D=22, offsets+positions, Σ0 = 0.01"."""
+        s = self.sessions[0]
+        return f"{_fa_text(s.fa)}, {s.selector}, Σ0 = {s.sigma0:g}"
 
 
 @dataclass(frozen=True)
@@ -334,7 +367,11 @@ class Optimum:
 
 @dataclass(frozen=True)
 class TreeSplit:
-    """A decision node (test ``feature <= threshold``, true to the left) of a tree."""
+    """A decision node (test ``feature <= threshold``, true to the left) of a tree.
+
+    ``path`` leads to it from the root, one letter per level: ``""`` the
+    root, ``"R"`` its right child (test false), ``"RL"`` that one's left child.
+    """
 
     depth: int
     feature: str
@@ -342,6 +379,7 @@ class TreeSplit:
     n: int
     good_left: float
     good_right: float
+    path: str = ""
 
 
 @dataclass(frozen=True)
@@ -382,6 +420,9 @@ class PIBBData:
         The grid's sessions (grid seed 0), on which the settings are selected.
     held_out : tuple of HeldOut
         The selected settings re-run on fresh seeds (:func:`held_out`).
+    paper_best : tuple of PaperBest
+        The paper's best setting of each approximator (its Table 3,
+        :data:`lfdtext.viapoint.grid.TABLE3`) run on the same fresh seeds.
     grid_seconds : float
         Wall time of the grid.
     """
@@ -398,6 +439,7 @@ class PIBBData:
     reference: dict[str, np.ndarray] = field(default_factory=dict)
     rows: tuple[Session, ...] = ()
     held_out: tuple[HeldOut, ...] = ()
+    paper_best: tuple[PaperBest, ...] = ()
     grid_seconds: float = 0.0
 
 
@@ -410,8 +452,9 @@ def run(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
     ----------
     scale : {"default", "full"}
         ``"default"``: a reduced grid (LWR and RBFN, a few sizes, both
-        covariance updates, 2 repeats) and the re-runs of its selected
-        settings on 10 fresh seeds (about a minute on one core). ``"full"``: the
+        covariance updates, the paper's three initial explorations and a
+        larger one, 2 repeats), the re-runs of its selected settings and the
+        paper's Table 3 settings on 10 fresh seeds (about 30 s of one core). ``"full"``: the
         paper's grid of Table 2 for all five approximators, with three larger
         initial explorations added and the filtered eq 24 (32,160 sessions of
         1000 updates, about 1.8 s each on one core: see
@@ -523,14 +566,18 @@ def _collapse(cfg: Mapping[str, Any], task: ViapointTask
     def cost5(th: np.ndarray) -> np.ndarray:
         return task.cost(*lin5(th))
 
+    def costs5(th: np.ndarray) -> np.ndarray:       # (seeds, n, P): all seeds at once
+        return cost5(th.reshape(-1, th.shape[-1])).reshape(th.shape[:2])
+
     out = {}
     for arm in ("pibb", "decay", "pibb-filtered"):
         covar = {"pibb": "printed", "pibb-filtered": "pibb"}.get(arm, arm)
         for s0 in cc["sigma0"]:
-            hs = [PIBB(covar_update=covar, decay=cfg["decay"] if covar == "decay" else None,
-                       learning_rate=cfg["learning_rate"] if arm == "pibb-filtered" else None,
-                       random_state=seed).optimize(cost5, theta0, float(s0), cc["n_updates"])
-                  for seed in range(cc["n_seeds"])]
+            hs = optimize_lockstep(
+                [PIBB(covar_update=covar, decay=cfg["decay"] if covar == "decay" else None,
+                      learning_rate=cfg["learning_rate"] if arm == "pibb-filtered" else None,
+                      random_state=seed) for seed in range(cc["n_seeds"])],
+                costs5, theta0, float(s0), cc["n_updates"])
             out[(arm, float(s0))] = CollapseRun(
                 np.array([h.exploration for h in hs]), np.array([h.mean_costs for h in hs]),
                 np.array([h.means[-1] for h in hs]), np.array([h.covariances[-1] for h in hs]))
@@ -552,10 +599,87 @@ def _setting_key(st: Setting) -> tuple[str, str, str, str, float]:
     return (st.approximator, st.fa, st.selector, st.covar, st.sigma0)
 
 
-def _fixed_seed_session(params: dict[str, Any], seed: int) -> dict[str, Any]:
-    """:func:`session` with the seed ``params["fixed_seed"]`` (common to every setting)."""
-    point = {k: v for k, v in params.items() if k != "fixed_seed"}
-    return session(point, int(params["fixed_seed"]))
+_GROUPED = ("sigma0", "repeat")
+
+
+def _member_sessions(params: dict[str, Any], seed: int) -> dict[str, Any]:
+    """The grid points of one group (:func:`_grid_sessions`) side by side; ``seed``, the
+    group's, is not used: each member has its own (``params["members"]``)."""
+    point = {k: v for k, v in params.items() if k != "members"}
+    s0, _, seeds = zip(*params["members"])
+    rows = sessions_with_optimum({**point, "sigma0": s0[0]}, [int(s) for s in seeds],
+                                 [float(v) for v in s0])
+    return {key: np.array([r[key] for r in rows])
+            for key in ("initial_cost", "final_cost", "curve", "optimum")}
+
+
+def _grid_sessions(points: Sequence[dict[str, Any]], **grid_kw: Any) -> tuple[Session, ...]:
+    """The sessions of the grid's ``points``, in their order, each with its own seed
+    (:func:`lfdtext.sweep.session_seed` of the point, as ``run_grid(session, points)``
+    gives it).
+
+    The points that differ only in ``sigma0`` and ``repeat`` run side by side
+    (:func:`lfdtext.viapoint.grid.sessions_with_optimum`), as one task of
+    :func:`lfdtext.sweep.run_grid`: a session is that of :func:`session` up to
+    the rounding of the batched products.
+    """
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for p in points:
+        key = json.dumps({k: v for k, v in p.items() if k not in _GROUPED}, sort_keys=True)
+        groups.setdefault(key, []).append(p)
+    tasks = [{**{k: v for k, v in g[0].items() if k not in _GROUPED},
+              "members": [[float(p["sigma0"]), int(p["repeat"]), session_seed(p)] for p in g]}
+             for g in groups.values()]
+    found: dict[tuple[str, float, int], Session] = {}
+    for key, row in zip(groups, run_grid(_member_sessions, tasks, desc="pibb sessions",
+                                         **grid_kw)):
+        base = {k: v for k, v in row.items() if k not in (
+            "members", "seed", "initial_cost", "final_cost", "curve", "optimum")}
+        for i, (s0, rep, sd) in enumerate(row["members"]):
+            found[(key, float(s0), int(rep))] = Session.from_row({
+                **base, "sigma0": s0, "repeat": rep, "seed": sd,
+                "initial_cost": row["initial_cost"][i], "final_cost": row["final_cost"][i],
+                "curve": row["curve"][i], "optimum": row["optimum"][i]})
+    return tuple(found[(json.dumps({k: v for k, v in p.items() if k not in _GROUPED},
+                                   sort_keys=True), float(p["sigma0"]), int(p["repeat"]))]
+                 for p in points)
+
+
+def _fixed_seeds_sessions(params: dict[str, Any], seed: int) -> dict[str, Any]:
+    """The sessions of one setting on the seeds ``params["fixed_seeds"]`` (common to every
+    setting), side by side (:func:`lfdtext.viapoint.grid.sessions_with_optimum`); ``seed``,
+    the grid's, is not used."""
+    point = {k: v for k, v in params.items() if k != "fixed_seeds"}
+    rows = sessions_with_optimum(point, [int(s) for s in params["fixed_seeds"]])
+    return {"initial_costs": np.array([r["initial_cost"] for r in rows]),
+            "final_costs": np.array([r["final_cost"] for r in rows]),
+            "curves": np.array([r["curve"] for r in rows]),
+            "optima": np.array([r["optimum"] for r in rows])}
+
+
+def _fresh_seed_sessions(points: Sequence[dict[str, Any]], seeds: Sequence[int], desc: str,
+                         **grid_kw: Any) -> list[tuple[Session, ...]]:
+    """Each point run on every one of ``seeds`` (through :func:`lfdtext.sweep.run_grid`,
+    one task per point), as its sessions, one per seed with ``repeat`` its index."""
+    tasks = [{**p, "repeat": 0, "fixed_seeds": [int(s) for s in seeds]} for p in points]
+    out = []
+    for row in run_grid(_fixed_seeds_sessions, tasks, desc=desc, **grid_kw):
+        base = {k: v for k, v in row.items() if k not in (
+            "fixed_seeds", "initial_costs", "final_costs", "curves", "optima")}
+        out.append(tuple(Session.from_row({
+            **base, "repeat": r, "seed": sd, "initial_cost": row["initial_costs"][r],
+            "final_cost": row["final_costs"][r], "curve": row["curves"][r],
+            "optimum": row["optima"][r]}) for r, sd in enumerate(row["fixed_seeds"])))
+    return out
+
+
+def _fresh_seeds(cfg: Mapping[str, Any], rows: Sequence[Session]) -> list[int]:
+    """The held-out seeds ``held_out["first_seed"] + r``, ``r < held_out["repeats"]``."""
+    ho = cfg["held_out"]
+    seeds = [ho["first_seed"] + r for r in range(ho["repeats"])]
+    if {r.seed for r in rows} & set(seeds):
+        raise ValueError("held_out: a fresh seed is also a seed of the grid's sessions")
+    return seeds
 
 
 def _held_out(cfg: Mapping[str, Any], rows: Sequence[Session], **grid_kw: Any
@@ -563,18 +687,25 @@ def _held_out(cfg: Mapping[str, Any], rows: Sequence[Session], **grid_kw: Any
     """Re-run each selected setting on the fresh seeds ``held_out["first_seed"] + r``,
     ``r < held_out["repeats"]``: the same seeds for every setting (paired draws), none of
     them a seed of the grid's sessions (which :func:`lfdtext.sweep.session_seed` derives)."""
-    ho = cfg["held_out"]
-    chosen = _selected(rows, ho.get("by_size", ()))
-    seeds = [ho["first_seed"] + r for r in range(ho["repeats"])]
-    if {r.seed for r in rows} & set(seeds):
-        raise ValueError("held_out: a fresh seed is also a seed of the grid's sessions")
-    points = [{**st.sessions[0].point(), "repeat": r, "fixed_seed": sd}
-              for st in chosen for r, sd in enumerate(seeds)]
-    out = [Session.from_row({**r, "seed": r["fixed_seed"]})
-           for r in run_grid(_fixed_seed_session, points, desc="pibb held-out re-runs",
-                             **grid_kw)]
-    n = ho["repeats"]
-    return tuple(HeldOut(st, tuple(out[i * n:(i + 1) * n])) for i, st in enumerate(chosen))
+    chosen = _selected(rows, cfg["held_out"].get("by_size", ()))
+    seeds = _fresh_seeds(cfg, rows)
+    points = [st.sessions[0].point() for st in chosen]
+    runs = _fresh_seed_sessions(points, seeds, "pibb held-out re-runs", **grid_kw)
+    return tuple(HeldOut(st, ss) for st, ss in zip(chosen, runs))
+
+
+def _paper_best(cfg: Mapping[str, Any], rows: Sequence[Session], **grid_kw: Any
+                ) -> tuple[PaperBest, ...]:
+    """The paper's best setting of each approximator (:data:`TABLE3`) on the fresh seeds."""
+    pb = cfg["paper_best"]
+    names = [n for n in TABLE3 if n in pb["approximators"]]
+    points = [dict(approximator=n, fa=dict(TABLE3[n][0]), selector=TABLE3[n][1],
+                   sigma0=float(TABLE3[n][2]), n_updates=int(pb["n_updates"]),
+                   covar_update="pibb", decay=None, learning_rate=float(cfg["learning_rate"]))
+              for n in names]
+    runs = _fresh_seed_sessions(points, _fresh_seeds(cfg, rows), "pibb Table 3 settings",
+                                **grid_kw)
+    return tuple(PaperBest(n, TABLE3[n][3], ss) for n, ss in zip(names, runs))
 
 
 def held_out(data: PIBBData, setting: Setting) -> HeldOut:
@@ -604,17 +735,18 @@ def compute(scale: str = "default", progress: bool = False, *, n_jobs: int = 1,
     grid_kw = dict(n_jobs=n_jobs, dask_address=dask_address, cache_dir=cache_dir,
                    progress=progress)
     t0 = time.perf_counter()
-    rows = tuple(Session.from_row(r) for r in run_grid(session, grid(scale),
-                                                       desc="pibb sessions", **grid_kw))
+    rows = _grid_sessions(grid(scale), **grid_kw)
     grid_seconds = time.perf_counter() - t0
     held = _held_out(cfg, rows, **grid_kw)
+    paper = _paper_best(cfg, rows, **grid_kw)
     for r in [*rows, *(s for h in held for s in h.sessions)]:
         if np.isfinite(r.optimum):
             check_not_below_optimum(r.curve, r.optimum)
     return PIBBData(settings=dict(cfg), pibb_2d=pibb_2d, t=task.t, demo=demo,
                     optimal=optimal, demo_cost=demo_cost, optimal_cost=optimal_cost,
                     optima=_optima(tasks), collapse=collapse, reference=reference,
-                    rows=rows, held_out=held, grid_seconds=grid_seconds)
+                    rows=rows, held_out=held, paper_best=paper,
+                    grid_seconds=grid_seconds)
 
 
 # ----------------------------------------------------------------- tables
@@ -792,8 +924,8 @@ def tree_splits(entry: Tree) -> tuple[TreeSplit, ...]:
 
     Each node: ``depth``, ``feature``, ``threshold`` (the test is
     ``feature <= threshold``, true to the left), ``n`` (sessions reaching
-    it) and ``good_left`` / ``good_right``: the fraction of best-10 %
-    sessions on either side.
+    it), ``good_left`` / ``good_right``: the fraction of best-10 %
+    sessions on either side, and ``path`` from the root ("L"/"R" per level).
     """
     t = entry.tree.tree_
     names = entry.features
@@ -804,16 +936,16 @@ def tree_splits(entry: Tree) -> tuple[TreeSplit, ...]:
 
     out: list[TreeSplit] = []
 
-    def walk(node: int, depth: int) -> None:
+    def walk(node: int, path: str) -> None:
         left, right = t.children_left[node], t.children_right[node]
         if left == right:
             return
-        out.append(TreeSplit(depth, names[t.feature[node]], float(t.threshold[node]),
-                             int(t.n_node_samples[node]), good(left), good(right)))
-        walk(left, depth + 1)
-        walk(right, depth + 1)
+        out.append(TreeSplit(len(path), names[t.feature[node]], float(t.threshold[node]),
+                             int(t.n_node_samples[node]), good(left), good(right), path))
+        walk(left, path + "L")
+        walk(right, path + "R")
 
-    walk(0, 0)
+    walk(0, "")
     return tuple(out)
 
 
@@ -886,25 +1018,28 @@ def _collapse_table(data: PIBBData) -> Table:
 
 
 def _best_table(data: PIBBData) -> Table:
-    best = best_settings(data)
+    """The twin of the paper's Table 3: its best settings, then the grid's best, on fresh seeds."""
+    cfg = data.settings
     rows: list[Sequence[Any]] = []
-    for name in ("LWR", "LWPR", "GMR", "IRFRLS", "RBFN"):
-        pub = PUBLISHED_BEST.get(name)
-        if name not in best:
-            rows.append([name, "not run at this scale", None, None, None, None, pub])
-            continue
-        b = best[name]
+    for pb in data.paper_best:
+        iv = pb.interval
+        rows.append([f"{pb.approximator} (paper's setting)", pb.setting, iv.mean, iv.low,
+                     iv.high, None, pb.published])
+    for name, b in best_settings(data).items():
         iv = held_out(data, b).interval
-        text = f"{b.fa}, {b.selector}, {b.covar}, Σ0 = {b.sigma0:g}"
-        rows.append([name, text, iv.mean, iv.low, iv.high,
-                     None if not np.isfinite(b.optimum) else b.optimum, pub])
-    n = data.settings["held_out"]["repeats"]
-    return Table(["approximator", "selected setting", "held-out mean", "95 % low", "95 % high",
+        rows.append([f"{name} (grid's best)", f"{b.fa}, {b.selector}, {b.covar}, "
+                     f"Σ0 = {b.sigma0:g}", iv.mean, iv.low, iv.high,
+                     None if not np.isfinite(b.optimum) else b.optimum, None])
+    n = cfg["held_out"]["repeats"]
+    u = cfg["paper_best"]["n_updates"]
+    return Table(["approximator", "setting", "held-out mean", "95 % low", "95 % high",
                   "exact optimum", "paper (Table 3)"], rows, name="tbl-pibb-best",
-                 caption=f"The best setting of each approximator, selected on the grid's "
-                         f"sessions and re-run on {n} fresh seeds (mean final cost), beside "
-                         f"the paper's Table 3 (RBFN has no row there; a dash: not run, or no "
-                         f"exact optimum for a non-linear selector)")
+                 caption=f"Mean final cost on {n} fresh seeds: first the paper's best setting "
+                         f"of each approximator (its Table 3), run here with the filtered "
+                         f"eq. 24 (learning rate {cfg['learning_rate']:g}) for {u} updates, "
+                         f"beside the paper's value; then the best setting of our grid per "
+                         f"approximator (RBFN has no row in the paper's Table 3). A dash: no "
+                         f"exact optimum for a non-linear selector, or no paper value")
 
 
 def _by_size_table(data: PIBBData) -> Table:

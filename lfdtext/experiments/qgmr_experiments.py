@@ -68,7 +68,8 @@ NOISE_SWEEP = (0.0, 0.01, 0.05, 0.2)
 #: reported runs use seeds 0, 1, ... and their own start-noise draws.
 VALIDATION_SEED0 = 100
 # n_seeds: reported initialisations one-shot (the paper: 20); n_seeds_multi: multi-shot (the
-# paper: 100); n_validation: initialisations per Q on which Q is chosen (not reported);
+# paper: 100); n_validation: initialisations per Q on which Q is chosen (not reported; ten,
+# the fewest a reading of the book rests on, at both scales);
 # n_sweep: the first reported seeds repeated at every amplitude of NOISE_SWEEP (at the default
 # scale five, which halves the sweep's cost: it was most of the reported runs' time).
 # noise: the start-noise amplitude a (rad, or pad units for the letter), a round value fixed
@@ -77,9 +78,9 @@ VALIDATION_SEED0 = 100
 # be meant in radians (the chapter shows why); NOISE_SWEEP shows how every result depends on a.
 SETTINGS: dict[str, dict[str, Any]] = {
     "default": {"Q": [10, 20], "Q_multi": [10, 20], "n_seeds": 10, "n_seeds_multi": 10,
-                "n_validation": 3, "n_sweep": 5, "noise": 0.01},
+                "n_validation": 10, "n_sweep": 5, "noise": 0.01},
     "full": {"Q": [2, 4, 6, 8, 10, 12, 14, 16, 18, 20], "Q_multi": [4, 8, 12, 16, 20],
-             "n_seeds": 20, "n_seeds_multi": 100, "n_validation": 5, "n_sweep": 20,
+             "n_seeds": 20, "n_seeds_multi": 100, "n_validation": 10, "n_sweep": 20,
              "noise": 0.01},
 }
 #: The local GP baseline's settings (the defaults of :class:`lfdtext.gp.LGPR`, fixed beforehand).
@@ -112,11 +113,17 @@ def rollout(predict_one: Callable[[np.ndarray], np.ndarray], q0: np.ndarray, n_s
     """
     path = np.full((n_steps, q0.size), np.nan)
     q = q0.astype(float).copy()
+    # inside a finite box, the box test alone also stops a NaN or infinite state (any
+    # comparison with NaN is false): one test per step instead of three
+    finite_box = bool(np.all(np.isfinite(low)) and np.all(np.isfinite(high)))
     for i in range(n_steps):
         path[i] = q
         v = predict_one(q)
         q = q + dt * v
-        if not (np.all(np.isfinite(q)) and np.all(q >= low) and np.all(q <= high)):
+        if finite_box:
+            if not ((q >= low) & (q <= high)).all():
+                return path, True
+        elif not (np.all(np.isfinite(q)) and np.all(q >= low) and np.all(q <= high)):
             return path, True
     return path, False
 

@@ -11,6 +11,9 @@
    common characters (greedy set cover), teach it on top of the poem and
    measure both libraries on characters drawn at random from all 9,574
    (:func:`compute_teaching`).
+6. Compare how every writer moves the poem's untaught second half (speed
+   profile, dimensionless jerk) with demonstrations of it
+   (:func:`compute_kinematics`).
 """
 from __future__ import annotations
 
@@ -22,8 +25,12 @@ import numpy as np
 from tqdm import tqdm
 
 from lfdtext.datasets import POEM_GENERATED, POEM_TAUGHT, hanzi_archive
-from lfdtext.experiments import Result, Table, check_scale, register, use_cjk_font
+from lfdtext.experiments import (Result, Table, check_scale, mean_interval, register,
+                                 use_cjk_font)
 from lfdtext.experiments._figures import pyplot
+from lfdtext.align import resample_arclength
+from lfdtext.planar import min_jerk
+from lfdtext.validation import check_float
 from lfdtext.writing import (STROKE_TYPES, StrokeLibrary, boundary_errors, character_distance,
                              compose_character, compose_from_parts, learn_from_session,
                              segment_strokes, stroke_distance, synthesize_session)
@@ -31,6 +38,7 @@ from lfdtext.writing.composition import GeneratedCharacter, split_for_writing
 from lfdtext.writing.compound import HOOK
 from lfdtext.writing.playback import TaughtStrokes
 from lfdtext.writing.strokes import stroke_bend
+from lfdtext.writing.kinematics import log_dimensionless_jerk, profile_distance, speed_profile
 from lfdtext.writing.teaching import (TeachingSet, choose_teaching_set, learn_teaching_library,
                                       medians_of)
 
@@ -43,7 +51,9 @@ __all__ = ["SETTINGS", "LIBRARY_VARIANTS", "BASELINE", "QUALITY_WRITERS", "Writi
            "TeachingData", "QualityRow", "WorstRow", "run", "compute", "compute_teaching",
            "quality_over_characters", "corner_skeleton", "skeleton_character", "quality_rows",
            "tables", "figures", "characters_figure", "quality_figure", "worst_figure",
-           "segmentation_accuracy"]
+           "segmentation_accuracy", "timed_skeleton", "choose_jerk_smoothing", "KinematicsRow",
+           "KinematicsData", "compute_kinematics", "KINEMATICS_SEED", "SMOOTHING_SEED",
+           "SMOOTHING_GRID"]
 
 class WritingSettings(TypedDict):
     """One scale's settings of the Part IV experiments (:data:`SETTINGS`)."""
@@ -103,14 +113,61 @@ def corner_skeleton(median: Any, n: int = 40) -> np.ndarray:
     """
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 2:
         raise ValueError(f"n must be an int >= 2, got {n!r}")
-    u = np.linspace(0.0, 1.0, n)[:, None]
+    u = np.linspace(0.0, 1.0, n)
     out: list[np.ndarray] = []
     for piece in split_for_writing(median).pieces:
-        c = piece[-1] - piece[0]
-        length = float(np.hypot(*c))
-        beta = stroke_bend(piece) if length > 0.0 else 0.0
-        normal = np.array([-c[1], c[0]]) / length if length > 0.0 else np.zeros(2)
-        path = piece[0] + u * c + beta * length * np.sin(np.pi * u) * normal
+        path = _bent_chord(piece, u)
+        out.append(path if not out else path[1:])
+    return np.vstack(out)
+
+
+def _bent_chord(piece: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``p(u) = w + u c + beta |c| sin(pi u) n`` of :func:`corner_skeleton` for one piece."""
+    c = piece[-1] - piece[0]
+    length = float(np.hypot(*c))
+    beta = stroke_bend(piece) if length > 0.0 else 0.0
+    normal = np.array([-c[1], c[0]]) / length if length > 0.0 else np.zeros(2)
+    w = u[:, None]
+    return piece[0] + w * c + beta * length * np.sin(np.pi * w) * normal
+
+
+def timed_skeleton(median: Any, *, dt: float = 0.005, box: float = 1024.0) -> np.ndarray:
+    """:func:`corner_skeleton` with a time law: each piece by minimum jerk, at rest on the corners.
+
+    Every piece's bent chord is run through from rest at its start corner to
+    rest at its end corner with the minimum-jerk profile along its length
+    (Flash & Hogan 1985), as a robot follows waypoints without a learned
+    primitive, in ``sqrt(c / box)`` seconds for a chord ``c`` (longer pieces
+    faster, as the compound writer's,
+    :func:`lfdtext.writing.composition.piece_primitives`).
+
+    Parameters
+    ----------
+    median : array_like of shape (m, 2)
+    dt : float, default 0.005
+        Sampling period (s), the compound writer's.
+    box : float, default 1024
+        Side of the character box (glyph units).
+
+    Returns
+    -------
+    ndarray of shape (N, 2)
+        Positions at equal time steps ``dt``.
+
+    References
+    ----------
+    Flash, T. and Hogan, N. (1985). The coordination of arm movements: an
+    experimentally confirmed mathematical model. *Journal of Neuroscience*
+    5(7), 1688-1703.
+    """
+    dt = check_float(dt, "dt", minimum=0.0, strict_minimum=True)
+    box = check_float(box, "box", minimum=0.0, strict_minimum=True)
+    u = np.linspace(0.0, 1.0, 200)
+    out: list[np.ndarray] = []
+    for piece in split_for_writing(median).pieces:
+        chord = float(np.hypot(*(piece[-1] - piece[0])))
+        n = max(int(round(np.sqrt(chord / box) / dt)), 5) + 1
+        path = resample_arclength(_bent_chord(piece, u), progress=min_jerk(np.linspace(0, 1, n)))
         out.append(path if not out else path[1:])
     return np.vstack(out)
 
@@ -120,6 +177,193 @@ def skeleton_character(char: str, medians: list[np.ndarray]) -> GeneratedCharact
     strokes = [corner_skeleton(m) for m in medians]
     return GeneratedCharacter(char, strokes, ["skeleton"] * len(strokes),
                               [np.asarray(m, float) for m in medians], "types")
+
+
+#: Seed of the demonstrations of the poem's second half the writers' kinematics are compared
+#: with (the teaching session has seed 0, the segmentation check seeds from 100).
+KINEMATICS_SEED = 200
+#: Seed of the recordings of the taught half on which the jerk's smoothing is chosen
+#: (:func:`choose_jerk_smoothing`); the chapter reports nothing else of them.
+SMOOTHING_SEED = 300
+#: Smoothings tried by :func:`choose_jerk_smoothing`, smallest first (fractions of the
+#: movement's duration, :func:`lfdtext.writing.kinematics.log_dimensionless_jerk`).
+SMOOTHING_GRID = (0.0, 0.005, 0.01, 0.015, 0.02, 0.03, 0.04)
+
+
+def _recorded_strokes(session: "TeachingSession") -> list[np.ndarray]:
+    """The designed pen path of every stroke of ``session`` (before the sensors' noise)."""
+    truth = session.truth
+    return [truth.uv[truth.label == k] for k in range(len(session.stroke_char))]
+
+
+def choose_jerk_smoothing(grid: Sequence[float] = SMOOTHING_GRID, *, tolerance: float = 0.1,
+                          random_state: int = SMOOTHING_SEED) -> tuple[float, tuple[float, ...]]:
+    """The least smoothing of the jerk at which a recording's value does not depend on its rate.
+
+    The taught half of the poem is synthesised once at 100 Hz and once at 400
+    Hz (the same movements, ``random_state``); for each smoothing of ``grid``
+    every stroke's :func:`~lfdtext.writing.kinematics.log_dimensionless_jerk`
+    (equation :math:numref:`eq-write-jerk` of the book) is computed at both rates. The spread of a smoothing is the larger
+    magnitude of the 10th and the 90th percentile, over the strokes, of the
+    change from 100 to 400 Hz; the first smoothing whose spread is below
+    ``tolerance`` is chosen. With the defaults the spreads are 4.6, 1.9,
+    0.52, 0.42, 0.23, 0.039 and 0.026 over :data:`SMOOTHING_GRID`, so 0.03 (3 %
+    of the movement) is chosen; ``tolerance=0.1`` is well below the
+    differences of 0.66 to 0.76 between the library writers' and the
+    baseline's jerk that the chapter reads.
+
+    Returns
+    -------
+    smoothing : float
+        The chosen one (the last of ``grid`` if none qualifies).
+    spread : tuple of float
+        The spread of every smoothing of ``grid``.
+    """
+    tolerance = check_float(tolerance, "tolerance", minimum=0.0, strict_minimum=True)
+    rec = {rate: _recorded_strokes(synthesize_session(POEM_TAUGHT, robot=False, rate=rate,
+                                                      random_state=random_state))
+           for rate in (100.0, 400.0)}
+    spread = []
+    for sm in grid:
+        change = [log_dimensionless_jerk(b, smoothing=sm) - log_dimensionless_jerk(a, smoothing=sm)
+                  for a, b in zip(rec[100.0], rec[400.0])]
+        spread.append(float(np.max(np.abs(np.percentile(change, [10, 90])))))
+    ok = [sm for sm, sp in zip(grid, spread) if sp < tolerance]
+    return (float(ok[0]) if ok else float(grid[-1])), tuple(spread)
+
+
+@dataclass(frozen=True)
+class KinematicsRow:
+    """One stroke of the poem's second half as one writer moves it.
+
+    Attributes
+    ----------
+    writer : str
+        One of :data:`QUALITY_WRITERS`.
+    char : str
+    stroke : int
+        Its number in the character, from 1.
+    pieces : int
+        Pieces the compound writers cut it into (1: no corner).
+    profile : float
+        RMS difference of its speed profile from the demonstrations'
+        (:func:`~lfdtext.writing.kinematics.profile_distance`, in peak
+        speeds), averaged over the demonstrations.
+    jerk : float
+        Its log dimensionless jerk
+        (:func:`~lfdtext.writing.kinematics.log_dimensionless_jerk`).
+    demo_jerk : float
+        The demonstrations' log dimensionless jerk, averaged.
+    """
+
+    writer: str
+    char: str
+    stroke: int
+    pieces: int
+    profile: float
+    jerk: float
+    demo_jerk: float
+
+
+@dataclass(frozen=True)
+class KinematicsData:
+    """What :func:`compute_kinematics` returns.
+
+    Attributes
+    ----------
+    chars : str
+        The characters measured (the poem's second half, untaught).
+    repeats, seed : int
+        Demonstrations of each character, and their seed.
+    smoothing : float
+        Of the jerk, from :func:`choose_jerk_smoothing`.
+    smoothing_spread : tuple of float
+        The spread of every smoothing of :data:`SMOOTHING_GRID`.
+    rows : tuple of KinematicsRow
+        Every stroke, writer by writer.
+    profile, jerk_gap, jerk : dict of str -> ndarray of shape (len(chars),)
+        Per writer, per character, the mean over its strokes of the speed
+        profile's RMS difference, of the absolute difference of the log
+        jerk from the demonstrations', and of the log jerk itself (``jerk``
+        also has the key ``"demonstrations"``).
+    """
+
+    chars: str
+    repeats: int
+    seed: int
+    smoothing: float
+    smoothing_spread: tuple[float, ...]
+    rows: tuple[KinematicsRow, ...]
+    profile: dict[str, np.ndarray]
+    jerk_gap: dict[str, np.ndarray]
+    jerk: dict[str, np.ndarray]
+
+
+def _kinematics_writers(data: "WritingData", extended: StrokeLibrary
+                        ) -> dict[str, list[GeneratedCharacter]]:
+    """The second half as written by every writer of :data:`QUALITY_WRITERS`."""
+    med = medians_of(POEM_GENERATED)
+    return {"poem, one primitive per stroke": [compose_character(c, data.library, med[c],
+                                                                 compound=False)
+                                               for c in POEM_GENERATED],
+            "poem": list(data.generated),
+            "extended": [compose_character(c, extended, med[c]) for c in POEM_GENERATED],
+            BASELINE: [GeneratedCharacter(c, [timed_skeleton(m) for m in med[c]],
+                                          ["skeleton"] * len(med[c]), list(med[c]))
+                       for c in POEM_GENERATED]}
+
+
+def compute_kinematics(data: "WritingData", extended: StrokeLibrary, *, repeats: int = 2,
+                       random_state: int = KINEMATICS_SEED) -> KinematicsData:
+    """How every writer moves the untaught second half, against its demonstrations.
+
+    The second half of the poem is demonstrated ``repeats`` times
+    (:func:`lfdtext.writing.synthesize_session`, without the robot, seed
+    ``random_state``); the designed pen path of each stroke, before the
+    sensors' noise, is the demonstration. Each writer's stroke (the library
+    writers' DMP rollouts, the baseline's :func:`timed_skeleton`) is compared
+    with the demonstrations of the same stroke by the RMS difference of the
+    speed profiles and by its log dimensionless jerk, smoothed as
+    :func:`choose_jerk_smoothing` chooses.
+    """
+    smoothing, spread = choose_jerk_smoothing()
+    session = synthesize_session(POEM_GENERATED, robot=False, repeats=repeats,
+                                 random_state=random_state)
+    demos: dict[tuple[int, int], list[np.ndarray]] = {}
+    for k, P in enumerate(_recorded_strokes(session)):
+        demos.setdefault((int(session.stroke_char[k]), int(session.stroke_number[k])), []).append(P)
+    demo_kin = {key: ([speed_profile(P) for P in Ps],
+                      float(np.mean([log_dimensionless_jerk(P, smoothing=smoothing) for P in Ps])))
+                for key, Ps in demos.items()}
+    rows = []
+    for name, gens in _kinematics_writers(data, extended).items():
+        for i, g in enumerate(gens):
+            for k, P in enumerate(g.strokes):
+                profiles, demo_jerk = demo_kin[(i, k)]
+                p = speed_profile(P)
+                rows.append(KinematicsRow(
+                    name, g.char, k + 1, len(split_for_writing(g.reference[k]).pieces),
+                    float(np.mean([profile_distance(p, q) for q in profiles])),
+                    log_dimensionless_jerk(P, smoothing=smoothing), demo_jerk))
+    return KinematicsData(POEM_GENERATED, repeats, random_state, smoothing, spread, tuple(rows),
+                          *_kinematics_per_character(rows))
+
+
+def _kinematics_per_character(rows: Sequence[KinematicsRow]
+                              ) -> tuple[dict[str, np.ndarray], ...]:
+    """Per writer and character, the means over its strokes (see :class:`KinematicsData`)."""
+    profile: dict[str, np.ndarray] = {}
+    gap: dict[str, np.ndarray] = {}
+    jerk: dict[str, np.ndarray] = {}
+    for name in dict.fromkeys(r.writer for r in rows):
+        mine = [r for r in rows if r.writer == name]
+        per = [[r for r in mine if r.char == c] for c in POEM_GENERATED]
+        profile[name] = np.array([np.mean([r.profile for r in rs]) for rs in per])
+        gap[name] = np.array([np.mean([abs(r.jerk - r.demo_jerk) for r in rs]) for rs in per])
+        jerk[name] = np.array([np.mean([r.jerk for r in rs]) for rs in per])
+    first = [[r for r in rows if r.writer == rows[0].writer and r.char == c] for c in POEM_GENERATED]
+    jerk["demonstrations"] = np.array([np.mean([r.demo_jerk for r in rs]) for rs in first])
+    return profile, gap, jerk
 
 
 def segmentation_accuracy(session: "TeachingSession", segments: Sequence[tuple[int, int]]
@@ -318,6 +562,9 @@ class TeachingData:
         One per writer (:func:`quality_rows`).
     worst_rows : tuple of WorstRow
         The characters of ``worst_generated``, writer by writer, worst first.
+    kinematics : KinematicsData
+        How every writer moves the poem's second half against its
+        demonstrations (:func:`compute_kinematics`).
     """
 
     teaching_set: TeachingSet
@@ -329,6 +576,7 @@ class TeachingData:
     worst_generated: dict[str, tuple[GeneratedCharacter, ...]]
     quality: tuple[QualityRow, ...]
     worst_rows: tuple[WorstRow, ...]
+    kinematics: KinematicsData
 
     def quality_of(self, writer: str) -> QualityRow:
         """The :class:`QualityRow` of ``writer``."""
@@ -467,7 +715,8 @@ def compute_teaching(data: WritingData, progress: bool = False) -> TeachingData:
                                                   compound=compound) for i in order)
     return TeachingData(teaching_set=ts, library=ext, taught=ext_taught, chars=chars, mean=mean,
                         worst=worst, worst_generated=worst_gen, quality=quality_rows(mean, worst),
-                        worst_rows=_worst_rows(worst_gen))
+                        worst_rows=_worst_rows(worst_gen),
+                        kinematics=compute_kinematics(data, ext))
 
 
 def tables(data: WritingData) -> dict[str, Table]:
@@ -608,6 +857,41 @@ def _quality_tables(data: WritingData) -> dict[str, Table]:
                           for r in td.worst_rows], name="tbl-write-worst",
                          caption=f"The {data.settings['n_worst']} characters drawn worst by "
                                  "each library")
+    out.update(_kinematics_tables(td.kinematics))
+    return out
+
+
+def _kinematics_tables(kin: KinematicsData) -> dict[str, Table]:
+    """Speed profile and jerk of every writer against the demonstrations, with intervals."""
+    n = f"the {len(kin.chars)} characters of the poem's second half"
+    rows = []
+    for name in QUALITY_WRITERS:
+        p, g = mean_interval(kin.profile[name]), mean_interval(kin.jerk_gap[name])
+        rows.append([name, p.mean, p.low, p.high, g.mean, g.low, g.high])
+    out = {"kinematics": Table(
+        ["writer", "speed profile", "speed profile low", "speed profile high", "jerk gap",
+         "jerk gap low", "jerk gap high"], rows, name="tbl-write-kinematics",
+        labels={"speed profile": "speed profile: RMS difference", "speed profile low": "low",
+                "speed profile high": "high", "jerk gap": "log jerk: difference",
+                "jerk gap low": "low", "jerk gap high": "high"},
+        caption=f"How each writer moves {n} against {kin.repeats} demonstrations of each "
+                f"(seed {kin.seed}), per character the mean over its strokes, with the 95 % "
+                "interval (low, high) over the characters: the RMS difference of the speed "
+                "profiles (in peak speeds) and the absolute difference of the log "
+                "dimensionless jerk")}
+    rows = []
+    for name in ("demonstrations", *QUALITY_WRITERS):
+        j = mean_interval(kin.jerk[name])
+        rows.append([name, j.mean, j.low, j.high])
+    out["kinematics_jerk"] = Table(
+        ["writer", "log jerk", "log jerk low", "log jerk high"], rows,
+        name="tbl-write-kinematics-jerk",
+        labels={"log jerk": "log dimensionless jerk", "log jerk low": "low",
+                "log jerk high": "high"},
+        caption=f"The log dimensionless jerk of the strokes of {n} (smoothed over "
+                f"{100 * kin.smoothing:g} % of each movement), per character the mean over "
+                "its strokes, with the 95 % interval over the characters; a minimum-jerk "
+                "movement along a straight line has ln 720 = 6.58 over its whole duration")
     return out
 
 

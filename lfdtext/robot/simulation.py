@@ -416,6 +416,8 @@ class MujocoArm:
         d.qvel[:] = v0
         mujoco.mj_forward(m, d)
         lim = self.arm.effort_limit
+        low = -lim
+        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied   # views of the simulator's state
         T = t.shape[0]
         q_log = np.empty((T, self.nq))
         v_log = np.empty((T, self.nq))
@@ -432,9 +434,10 @@ class MujocoArm:
                 ff[i] = f
             ffi = ff[i]
             for _ in range(n_sub):
-                tau = ffi + kp * (Qf[k] - d.qpos) + kd * (Vf[k] - d.qvel)
-                np.clip(tau, -lim, lim, out=tau)
-                d.qfrc_applied[:] = tau
+                tau = ffi + kp * (Qf[k] - qpos) + kd * (Vf[k] - qvel)
+                np.maximum(tau, low, out=tau)     # np.clip(tau, low, lim), with less
+                np.minimum(tau, lim, out=tau)     # overhead per physics step
+                qfrc[:] = tau
                 if _ == 0:
                     tau_log[i] = tau
                 mujoco.mj_step(m, d)

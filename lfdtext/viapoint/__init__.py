@@ -51,10 +51,11 @@ References
 from __future__ import annotations
 
 from lfdtext.viapoint.reference import ReferenceDemoTask, reference_demo_costs
-from lfdtext.viapoint.sessions import make_approximator, pibb_session
+from lfdtext.viapoint.sessions import make_approximator, pibb_session, pibb_sessions
 from lfdtext.viapoint.task import (GOAL, START, VIAPOINT, AffineRollout, ViapointOptimum,
                                    ViapointTask, check_not_below_optimum, cubic_demonstration)
 
 __all__ = ["ViapointTask", "ViapointOptimum", "AffineRollout", "cubic_demonstration",
-           "check_not_below_optimum", "make_approximator", "pibb_session", "ReferenceDemoTask",
+           "check_not_below_optimum", "make_approximator", "pibb_session", "pibb_sessions",
+           "ReferenceDemoTask",
            "reference_demo_costs", "START", "GOAL", "VIAPOINT"]

@@ -9,13 +9,16 @@ parameterisation. Both are shared by the PIᴮᴮ chapter and its benchmark.
 """
 from __future__ import annotations
 
+import functools
 import itertools
+import json
 from typing import Any, Mapping, Sequence
 
-from lfdtext.viapoint.sessions import make_approximator, pibb_session
+from lfdtext.viapoint.sessions import draws, make_approximator, pibb_sessions
 from lfdtext.viapoint.task import ViapointTask
 
-__all__ = ["subsets", "TABLE2", "PAPER_SIGMA0", "layout_grid", "session_with_optimum"]
+__all__ = ["subsets", "TABLE2", "PAPER_SIGMA0", "TABLE3", "layout_grid", "session_with_optimum",
+           "sessions_with_optimum"]
 
 _LINEAR = {"offsets", "slopes"}
 
@@ -43,6 +46,20 @@ TABLE2: dict[str, tuple[dict[str, tuple[float, ...]], tuple[str, ...]]] = {
     "RBFN": ({"n_basis": tuple(range(1, 24))}, subsets(("offsets", "positions", "shapes"))),
     "LWPR": ({"w_gen": (0.2, 0.5, 0.75), "init_D": (200.0, 500.0, 1000.0, 1200.0)},
              subsets(("offsets", "slopes", "positions", "shapes"))),
+}
+
+
+#: The paper's Table 3: per approximator, its single best setting of the grid (meta-parameters,
+#: the blocks optimised, Sigma^init) and its final cost. Source: Munzer, Stulp & Sigaud,
+#: Table 3 ("Values of experiment parameters with the best performance for each
+#: algorithm"); the paper's own runs, not re-measurable offline (no code or data published
+#: with it).
+TABLE3: dict[str, tuple[dict[str, float], str, float, float]] = {
+    "LWR": ({"n_basis": 22}, "offsets+positions", 1e-2, 0.0416),
+    "LWPR": ({"w_gen": 0.2, "init_D": 1200.0}, "slopes+shapes", 1e-3, 0.0460),
+    "GMR": ({"n_components": 13}, "offsets+slopes+priors", 1e-4, 0.0413),
+    "IRFRLS": ({"n_features": 15, "gamma": 10.0, "regularization": 0.01}, "positions", 1e-3,
+               0.0448),
 }
 
 
@@ -82,18 +99,44 @@ def session_with_optimum(params: dict[str, Any], seed: int) -> dict[str, Any]:
     selected blocks are linear (offsets, slopes) and the cost's quadratic part
     is definite in them, else NaN.
     """
-    out = dict(pibb_session(params, seed))
-    optimum = float("nan")
-    if set(params["selector"].split("+")) <= _LINEAR:
-        task = ViapointTask(params.get("convention", "per-step"))
-        model = make_approximator(params["approximator"], dict(params.get("fa", {})), seed)
-        model.fit(*task.forcing_targets())
-        rollout = task.approximator_rollout(model, tuple(params["selector"].split("+")))
-        try:
-            optimum = task.exact_optimum(rollout).cost
-        except ValueError:
-            # a parameter that moves neither the accelerations nor the final positions
-            # (random features of iRFRLS can): the closed form needs a definite quadratic
-            optimum = float("nan")
-    out["optimum"] = float(optimum)
+    return sessions_with_optimum(params, (seed,))[0]
+
+
+def sessions_with_optimum(params: dict[str, Any], seeds: Sequence[int],
+                          sigma0s: Sequence[float] | None = None) -> list[dict[str, Any]]:
+    """:func:`session_with_optimum` for several seeds, run side by side.
+
+    The searches run in lock-step (:func:`lfdtext.viapoint.sessions.pibb_sessions`),
+    one result per seed (``sigma0s``: one initial exploration per seed in
+    place of ``params["sigma0"]``); with one seed, the numbers of
+    :func:`session_with_optimum`.
+    """
+    out = [dict(r) for r in pibb_sessions(params, seeds, sigma0s)]
+    linear = set(params["selector"].split("+")) <= _LINEAR
+    for seed, r in zip(seeds, out):
+        key = _optimum_key(params, int(seed))
+        r["optimum"] = _exact_optimum(*key) if linear else float("nan")
     return out
+
+
+def _optimum_key(params: Mapping[str, Any], seed: int) -> tuple[str, str, str, str, int]:
+    """What the exact optimum of a session depends on (the seed only if the model draws)."""
+    fa = json.dumps(dict(params.get("fa", {})), sort_keys=True)
+    name = str(params["approximator"])
+    return (name, fa, str(params["selector"]), str(params.get("convention", "per-step")),
+            seed if draws(name) else 0)
+
+
+@functools.lru_cache(maxsize=256)
+def _exact_optimum(name: str, fa: str, selector: str, convention: str, seed: int) -> float:
+    """The exact optimum of one linear parameterisation (memoised: sessions share it)."""
+    task = ViapointTask(convention)
+    model = make_approximator(name, json.loads(fa), seed)
+    model.fit(*task.forcing_targets())
+    rollout = task.approximator_rollout(model, tuple(selector.split("+")))
+    try:
+        return float(task.exact_optimum(rollout).cost)
+    except ValueError:
+        # a parameter that moves neither the accelerations nor the final positions
+        # (random features of iRFRLS can): the closed form needs a definite quadratic
+        return float("nan")

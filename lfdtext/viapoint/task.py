@@ -102,8 +102,9 @@ class AffineRollout:
             raise ValueError(f"thetas must have shape (S, {self.n_parameters}), got "
                              f"{np.shape(thetas)}")
         T, D = self.y0.shape
-        Y = self.y0 + (th @ self.By.reshape(self.n_parameters, -1)).reshape(-1, T, D)
-        A = self.a0 + (th @ self.Ba.reshape(self.n_parameters, -1)).reshape(-1, T, D)
+        # the offsets added over the flattened rollout: one long inner loop, not T S of D
+        Y = (th @ self.By.reshape(self.n_parameters, -1) + self.y0.reshape(-1)).reshape(-1, T, D)
+        A = (th @ self.Ba.reshape(self.n_parameters, -1) + self.a0.reshape(-1)).reshape(-1, T, D)
         return Y, A
 
 
@@ -300,9 +301,15 @@ class ViapointTask:
             raise ValueError(f"F must have shape (S, {T}, {D}) or ({T}, {D}), got {np.shape(F)}")
         if not np.all(np.isfinite(Fa)):
             raise ValueError("F contains NaN or infinity")
-        H = self.gate[None, :, None] * Fa
-        Y = self._y_free + np.matmul(self._Gy, H)
-        A = self._a_free + np.matmul(self._Ga, H)
+        # one (T, T) x (T, S D) product per output rather than S small ones
+        S = Fa.shape[0]
+        H = (self.gate[:, None, None] * Fa.transpose(1, 0, 2)).reshape(T, S * D)
+        Y = self._Gy @ H
+        Y += np.tile(self._y_free, (1, S))
+        A = self._Ga @ H
+        A += np.tile(self._a_free, (1, S))
+        Y = np.ascontiguousarray(Y.reshape(T, S, D).transpose(1, 0, 2))
+        A = np.ascontiguousarray(A.reshape(T, S, D).transpose(1, 0, 2))
         return (Y[0], A[0]) if single else (Y, A)
 
     # --------------------------------------------------------- imitation
@@ -352,9 +359,22 @@ class ViapointTask:
                                  f"{arr.shape}")
         if Ya.shape[0] != Aa.shape[0]:
             raise ValueError(f"Y and Ydd hold {Ya.shape[0]} and {Aa.shape[0]} rollouts")
-        via = self.via_weight * np.sqrt(((Ya - self.viapoint) ** 2).sum(-1)).min(-1)
-        acc = self._acc_scale() * (Aa**2).sum(axis=(1, 2))
-        goal = self.goal_weight * ((Ya[:, self._after_goal] - self.goal) ** 2).sum(axis=(1, 2))
+        # the same numbers as the plain expressions, computed coordinate by coordinate (a
+        # broadcast over the last axis of length D runs a loop of D per sample) and with
+        # the square root after the minimum (monotone)
+        q = np.zeros(Ya.shape[:2])
+        for j in range(D):
+            dj = Ya[..., j] - self.viapoint[j]
+            dj *= dj
+            q += dj
+        via = self.via_weight * np.sqrt(q.min(-1))
+        acc = self._acc_scale() * (Aa * Aa).sum(axis=(1, 2))
+        G = Ya[:, self._after_goal]
+        g = np.empty_like(G)
+        for j in range(D):
+            np.subtract(G[..., j], self.goal[j], out=g[..., j])
+        g *= g
+        goal = self.goal_weight * g.sum(axis=(1, 2))
         out = {"via": via, "acceleration": acc, "goal": goal, "total": via + acc + goal}
         return {k: float(v[0]) for k, v in out.items()} if single else out
 

@@ -5,6 +5,7 @@
 * :mod:`~lfdtext.writing.strokes` -- stroke types and the GMR/DMP stroke library;
 * :mod:`~lfdtext.writing.compound` -- corners, pieces, hooks and DMP sequencing of compound strokes;
 * :mod:`~lfdtext.writing.composition` -- new characters from learned strokes, distances;
+* :mod:`~lfdtext.writing.kinematics` -- a stroke's speed profile and dimensionless jerk;
 * :mod:`~lfdtext.writing.playback` -- IK of the pen path, animation, ``lfdtext write``;
 * :mod:`~lfdtext.writing.library_cache` -- the learned library cached on disk.
 * :mod:`~lfdtext.writing.ink` -- handwriting in and out: W3C InkML and a JSON form;

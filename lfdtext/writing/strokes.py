@@ -36,7 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lfdtext.align import arclength, dtw_align, resample, resample_arclength
+from lfdtext.align import arclength, dtw_align, resample
 from lfdtext.base import BaseEstimator, SaveLoadMixin, check_is_fitted
 from lfdtext.dmp import DMP, similarity_matrix
 from lfdtext.gmr import GMR
@@ -92,19 +92,22 @@ def _angle(v: np.ndarray) -> float:
 def _straight_runs(P: np.ndarray, turn: float = 40.0) -> list[tuple[np.ndarray, float]]:
     """Split a polyline where it turns by more than ``turn`` degrees: (direction, length) per run."""
     d = np.diff(P, axis=0)
-    lengths = np.linalg.norm(d, axis=1)
-    d, lengths = d[lengths > 0], lengths[lengths > 0]
+    d = d[np.linalg.norm(d, axis=1) > 0]
     if len(d) == 0:
         return [(np.zeros(2), 0.0)]
-    runs = [[d[0]]]
-    for k in range(1, len(d)):
-        a = _angle(d[k]) - _angle(d[k - 1])
-        a = (a + 180.0) % 360.0 - 180.0
-        if abs(a) > turn:
-            runs.append([d[k]])
-        else:
-            runs[-1].append(d[k])
-    return [(np.sum(r, axis=0), float(np.linalg.norm(np.sum(r, axis=0)))) for r in runs]
+    turns = (np.diff(np.degrees(np.arctan2(d[:, 1], d[:, 0]))) + 180.0) % 360.0 - 180.0
+    starts = np.concatenate([[0], np.flatnonzero(np.abs(turns) > turn) + 1, [len(d)]])
+    sums = [np.sum(d[a:b], axis=0) for a, b in zip(starts[:-1], starts[1:])]
+    return [(r, float(np.linalg.norm(r))) for r in sums]
+
+
+def _resampled_rows(P: np.ndarray, n: int, rows: list[int]) -> np.ndarray:
+    """``resample_arclength(P, n)[rows]`` (the same arithmetic), without the other rows."""
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    keep = np.concatenate([[True], seg > 0])
+    u = np.linspace(0.0, s[-1], n)[rows]
+    return np.column_stack([np.interp(u, s[keep], P[keep, k]) for k in range(P.shape[1])])
 
 
 def classify_stroke(points: np.ndarray) -> str:
@@ -135,8 +138,8 @@ def classify_stroke(points: np.ndarray) -> str:
     if len(runs) > 1 and (runs[0][1] < 0.12 * length or (
             runs[0][1] < 0.25 * length and -75.0 <= _angle(runs[0][0]) <= -15.0)):
         runs = runs[1:]
-    R = resample_arclength(P, 50)
-    a_end = _angle(R[-1] - R[-16])  # direction over the last 30 % of the length
+    R = _resampled_rows(P, 50, [34, 49])  # rows -16 and -1 of resample_arclength(P, 50)
+    a_end = _angle(R[1] - R[0])  # direction over the last 30 % of the length
     first, last = runs[0], runs[-1]
     a1 = _angle(first[0])
 

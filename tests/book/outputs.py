@@ -38,8 +38,20 @@ def _text(value) -> str:
     return "".join(value) if isinstance(value, list) else str(value)
 
 
+def _stderr(text: str) -> str:
+    """A stderr stream as compared: its distinct lines, sorted.
+
+    Python shows a warning once per process and place; a chapter whose grid
+    runs in worker processes shows it once for every worker that met it, and
+    how many did depends on the scheduling, so only which warnings came is
+    compared, not how often or in which order."""
+    return "".join(line + "\n" for line in sorted(set(text.splitlines())) if line.strip())
+
+
 def _entries(output: dict) -> list[str]:
     kind = output.get("output_type")
+    if kind == "stream" and output.get("name") == "stderr":
+        return [f"stderr:\n{_stderr(_text(output.get('text', '')))}"]
     if kind == "stream":
         return [f"{output.get('name', 'stdout')}:\n{_text(output.get('text', ''))}"]
     if kind == "error":

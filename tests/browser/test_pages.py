@@ -64,7 +64,7 @@ def _load(browser, path: Path) -> dict:
         if state["ready"] == "complete" and state["n_typeset"] == state["n_math"] \
                 and not state["bad_img"]:
             break
-        time.sleep(0.5)
+        time.sleep(0.1)
     return state
 
 
@@ -158,7 +158,7 @@ def test_animations_play(browser, html_dir):
         deadline = time.time() + 60
         state = browser.execute_script(_ANIMATION_JS)
         while time.time() < deadline and not (state.get("viewer") and state.get("actions")):
-            time.sleep(0.5)
+            time.sleep(0.1)
             state = browser.execute_script(_ANIMATION_JS)
         assert state.get("viewer"), f"{path.name}: meshcat viewer did not start"
         assert state["webgl"], f"{path.name}: no WebGL context"
@@ -166,7 +166,7 @@ def test_animations_play(browser, html_dir):
         assert state["actions"] > 0 and state["duration"] > 0, f"{path.name}: no animation clip"
         browser.execute_script("viewer.animator.play();")
         t0 = browser.execute_script(_ANIMATION_JS)["time"]
-        time.sleep(1.5)
+        time.sleep(0.5)
         t1 = browser.execute_script(_ANIMATION_JS)["time"]
         assert t1 is not None and t0 is not None and t1 != t0, \
             f"{path.name}: the animation does not advance ({t0} -> {t1})"
