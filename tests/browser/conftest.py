@@ -19,8 +19,7 @@ def html_dir() -> Path:
     return HTML
 
 
-@pytest.fixture(scope="session")
-def browser():
+def _chromium(webgl: bool):
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -34,6 +33,7 @@ def browser():
         "--no-first-run", "--disable-background-networking", "--disable-component-update",
         "--disable-sync", "--disable-dev-shm-usage", "--window-size=1280,900",
         "--allow-file-access-from-files", f"--user-data-dir={profile}",
+        *(() if webgl else ("--disable-3d-apis",)),
     ):
         opts.add_argument(flag)
     driver = webdriver.Chrome(service=Service(executable_path=driver_path), options=opts)
@@ -43,3 +43,21 @@ def browser():
     finally:
         driver.quit()
         shutil.rmtree(profile, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Chromium for the page checks, with the 3-D APIs off.
+
+    A chapter page embeds its animations, which would otherwise render in
+    software WebGL for as long as the page is open and measured (measured on
+    the typesetting checks: 108 s of CPU with WebGL, 58 s without, the same
+    results); the checks read the page, not the animations.
+    """
+    yield from _chromium(webgl=False)
+
+
+@pytest.fixture(scope="session")
+def webgl_browser():
+    """Chromium with WebGL (software), for the check that the animations play."""
+    yield from _chromium(webgl=True)

@@ -143,7 +143,7 @@ def _embedded_animations(html_dir: Path) -> list[Path]:
     return sorted(found)
 
 
-def test_animations_play(browser, html_dir):
+def test_animations_play(webgl_browser, html_dir):
     """Every meshcat animation embedded in a chapter loads its scene in WebGL and plays.
 
     The page is opened on its own; the check waits until the recorded frames are
@@ -154,19 +154,19 @@ def test_animations_play(browser, html_dir):
     pages = _embedded_animations(html_dir)
     assert pages, "no chapter embeds an animation"
     for path in pages:
-        browser.get(path.as_uri())
+        webgl_browser.get(path.as_uri())
         deadline = time.time() + 60
-        state = browser.execute_script(_ANIMATION_JS)
+        state = webgl_browser.execute_script(_ANIMATION_JS)
         while time.time() < deadline and not (state.get("viewer") and state.get("actions")):
             time.sleep(0.1)
-            state = browser.execute_script(_ANIMATION_JS)
+            state = webgl_browser.execute_script(_ANIMATION_JS)
         assert state.get("viewer"), f"{path.name}: meshcat viewer did not start"
         assert state["webgl"], f"{path.name}: no WebGL context"
         assert state["meshes"] >= 5, f"{path.name}: scene nearly empty ({state['meshes']} objects)"
         assert state["actions"] > 0 and state["duration"] > 0, f"{path.name}: no animation clip"
-        browser.execute_script("viewer.animator.play();")
-        t0 = browser.execute_script(_ANIMATION_JS)["time"]
+        webgl_browser.execute_script("viewer.animator.play();")
+        t0 = webgl_browser.execute_script(_ANIMATION_JS)["time"]
         time.sleep(0.5)
-        t1 = browser.execute_script(_ANIMATION_JS)["time"]
+        t1 = webgl_browser.execute_script(_ANIMATION_JS)["time"]
         assert t1 is not None and t0 is not None and t1 != t0, \
             f"{path.name}: the animation does not advance ({t0} -> {t1})"
