@@ -19,7 +19,7 @@ def html_dir() -> Path:
     return HTML
 
 
-def _chromium(webgl: bool):
+def _chromium(webgl: bool, window: str = "1280,900"):
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -31,7 +31,7 @@ def _chromium(webgl: bool):
     for flag in (
         "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
         "--no-first-run", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--disable-dev-shm-usage", "--window-size=1280,900",
+        "--disable-sync", "--disable-dev-shm-usage", f"--window-size={window}",
         "--allow-file-access-from-files", f"--user-data-dir={profile}",
         *(() if webgl else ("--disable-3d-apis",)),
     ):
@@ -59,5 +59,9 @@ def browser():
 
 @pytest.fixture(scope="session")
 def webgl_browser():
-    """Chromium with WebGL (software), for the check that the animations play."""
-    yield from _chromium(webgl=True)
+    """Chromium with WebGL (software), for the check that the animations play.
+
+    Its window is small: software WebGL costs in proportion to the pixels it
+    draws, and the check reads the viewer's scene and clock, not the picture.
+    """
+    yield from _chromium(webgl=True, window="480,360")
