@@ -51,10 +51,6 @@ return {
 """
 
 
-#: The state of each page as test_page_renders found it, for the checks that follow it.
-_STATES: dict[Path, dict] = {}
-
-
 def _load(browser, path: Path) -> dict:
     browser.get(path.as_uri())
     deadline = time.time() + 60
@@ -68,16 +64,20 @@ def _load(browser, path: Path) -> dict:
     return state
 
 
-@pytest.mark.parametrize("page", PAGES)
-def test_page_renders(browser, html_dir, page):
-    path = html_dir / (page + ".html")
-    assert path.is_file(), f"{page} was not built ({path} missing)"
+#: The pages the typesetting check loads (the chapters and the book's own pages;
+#: of the API reference only its landing page): test_typesetting.py checks
+#: that they render from the same load; this file loads the others.
+TYPESET_PAGES = [p for p in PAGES if not p.startswith("book/api/") or p == "book/api/index"]
+
+
+def check_render(page: str, path: Path, state: dict) -> None:
+    """The page loads offline, typesets its mathematics and shows its images
+    and embedded pages (``state`` from :func:`_load`)."""
     source = path.read_text(encoding="utf-8")
     remote_tags = re.findall(
         r'<(?:script|img|iframe)\b[^>]*\bsrc="(https?://[^"]+)"'
         r'|<link\b[^>]*rel="stylesheet"[^>]*href="(https?://[^"]+)"', source)
     assert not remote_tags, f"{page}: loads remote resources {remote_tags}"
-    state = _STATES[path] = _load(browser, path)
     assert state["text_len"] > 200, f"{page}: page body is (nearly) empty"
     assert not state["remote"], f"{page}: fetched remote resources {state['remote']}"
     if state["n_math"]:
@@ -90,17 +90,16 @@ def test_page_renders(browser, html_dir, page):
     for src in state["frames"]:
         target = (path.parent / src.split("#")[0]).resolve()
         assert target.is_file(), f"{page}: embedded page {src} is missing from the built book"
-
-
-def test_chapters_have_figures_and_maths(browser, html_dir):
-    """Every notebook chapter shows at least one figure and typesets equations."""
-    for page in PAGES:
-        if not page.startswith("notebooks/"):
-            continue
-        path = html_dir / (page + ".html")
-        state = _STATES.get(path) or _load(browser, path)
+    if page.startswith("notebooks/"):   # a chapter shows a figure and typesets equations
         assert state["n_img"] >= 1, f"{page}: no figure on the page"
         assert state["n_math"] >= 1, f"{page}: no mathematics on the page"
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if p not in TYPESET_PAGES])
+def test_page_renders(browser, html_dir, page):
+    path = html_dir / (page + ".html")
+    assert path.is_file(), f"{page} was not built ({path} missing)"
+    check_render(page, path, _load(browser, path))
 
 
 def test_bibliography_and_api_pages(browser, html_dir):

@@ -20,15 +20,14 @@ import pytest
 
 from lfdtext.experiments._display import MIN_TEXT_KEY, MIN_TEXT_PX
 
-from test_pages import PAGES, _load  # the same folder (pytest puts it on the path)
+from test_pages import TYPESET_PAGES, _load, check_render  # the same folder (on the path)
 
 #: Chapters not yet set in the book's figure and table style.
 PENDING: set[str] = set()
 WIDTHS = (1400, 420)
-#: The pages measured: the chapters and the book's own pages. The API reference's
-#: pages (generated from docstrings) are checked by test_api_reference.py instead,
-#: except its landing page.
-TYPESET_PAGES = [p for p in PAGES if not p.startswith("book/api/") or p == "book/api/index"]
+# TYPESET_PAGES, the pages measured: the chapters and the book's own pages. The
+# API reference's pages (generated from docstrings) are checked by
+# test_api_reference.py instead, except its landing page.
 MAX_CODE_LINE = 88
 
 _MEASURE_JS = r"""
@@ -91,13 +90,13 @@ def _png_text(path: Path) -> dict[str, str]:
 
 
 def _measure(browser, html_dir: Path, page: str) -> dict[int, dict]:
-    """The page's measurements at each of :data:`WIDTHS`, loaded once and resized."""
+    """The page's measurements at each of :data:`WIDTHS`, loaded once and resized,
+    and (under ``"render"``) its state as loaded, for the render checks."""
     path = html_dir / (page + ".html")
     if not path.is_file():
         pytest.fail(f"{page} was not built ({path} missing)")
     browser.set_window_size(WIDTHS[0], 1000)
-    _load(browser, path)
-    out = {}
+    out: dict = {"render": _load(browser, path)}
     for width in WIDTHS:
         browser.set_window_size(width, 1000)
         time.sleep(0.3)   # let the layout settle at the new width
@@ -113,6 +112,11 @@ def measured(browser, html_dir):
             out[(p, w)] = m
     browser.set_window_size(1280, 900)
     return out
+
+
+@pytest.mark.parametrize("page", TYPESET_PAGES)
+def test_page_renders(measured, html_dir, page):
+    check_render(page, html_dir / (page + ".html"), measured[(page, "render")])
 
 
 @pytest.mark.parametrize("page", TYPESET_PAGES)
