@@ -108,25 +108,30 @@ nbval:
 # build's own IPYTHONDIR); tests/test_claims.py reads the verdicts.
 CLAIMS := _build/claims
 IPYDIR := _build/ipython
+# $(call claims_kernel,IPYTHONDIR,VERDICTS): a fresh IPython folder whose
+# start-up file installs the harness, and an empty folder for the verdicts;
+# $(call claims_env,IPYTHONDIR,VERDICTS): the environment kernels find them by.
+define claims_kernel
+	rm -rf $(2) $(1)
+	mkdir -p $(1)/profile_default/startup
+	cp tests/book/claims_startup.py $(1)/profile_default/startup/50-lfdtext-claims.py
+endef
+claims_env = IPYTHONDIR=$(CURDIR)/$(1) LFDTEXT_CLAIMS_DIR=$(CURDIR)/$(2) LFDTEXT_CLAIMS_HARNESS=$(CURDIR)/tests/book
+
 # One chapter's claim checks, mutation-tested by hand (executes it under nbval):
 #   make claims NB=notebooks/gmm.ipynb
 claims: $(STAMP)
-	rm -rf _build/claims-nbval _build/ipython-nbval
-	mkdir -p _build/ipython-nbval/profile_default/startup
-	cp tests/book/claims_startup.py _build/ipython-nbval/profile_default/startup/50-lfdtext-claims.py
-	IPYTHONDIR=$(CURDIR)/_build/ipython-nbval LFDTEXT_CLAIMS_DIR=$(CURDIR)/_build/claims-nbval \
-	LFDTEXT_CLAIMS_HARNESS=$(CURDIR)/tests/book MPLBACKEND=Agg \
+	$(call claims_kernel,_build/ipython-nbval,_build/claims-nbval)
+	$(call claims_env,_build/ipython-nbval,_build/claims-nbval) MPLBACKEND=Agg \
 	$(PY) -m pytest --nbval-lax $(NB) -q -p no:cacheprovider
 	LFDTEXT_CLAIMS_DIR=$(CURDIR)/_build/claims-nbval LFDTEXT_CLAIMS_CHAPTERS=$(NB) \
 	$(PY) -m pytest tests/test_claims.py -q -p no:cacheprovider
 
 book-strict:
-	rm -rf _build/html _build/.doctrees _build/jupyter_execute $(CLAIMS) $(IPYDIR)
-	mkdir -p $(IPYDIR)/profile_default/startup
-	cp tests/book/claims_startup.py $(IPYDIR)/profile_default/startup/50-lfdtext-claims.py
+	rm -rf _build/html _build/.doctrees _build/jupyter_execute
+	$(call claims_kernel,$(IPYDIR),$(CLAIMS))
 	$(repo_config)
-	IPYTHONDIR=$(CURDIR)/$(IPYDIR) LFDTEXT_CLAIMS_DIR=$(CURDIR)/$(CLAIMS) \
-	LFDTEXT_CLAIMS_HARNESS=$(CURDIR)/tests/book \
+	$(call claims_env,$(IPYDIR),$(CLAIMS)) \
 	$(PY) book/build.py --jobs $(BUILD_JOBS) build . $(BOOK_CONFIG) -n -W --keep-going
 
 executed:

@@ -82,7 +82,13 @@ def test_mutation_that_raises_counts_as_failing(tmp_path):
 
 def test_verdicts_are_written_whole(tmp_path):
     recorder = Recorder(tmp_path)
-    recorder.records = {"c:1": {"line": 1}}
+    recorder.records, recorder.changed = {"c:1": {"line": 1}}, True
     recorder.post_run_cell(None)
     assert recorder.path.read_text(encoding="utf-8") == '[{"line": 1}]'
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_cell_without_checks_writes_nothing(tmp_path):
+    recorder = Recorder(tmp_path)
+    recorder.post_run_cell(None)
+    assert not recorder.path.exists()

@@ -154,6 +154,7 @@ class Recorder:
         self.path = folder / f"claims-{os.getpid()}.json"
         self.cell = ""
         self.records: dict[str, dict[str, Any]] = {}
+        self.changed = False
 
     def pre_run_cell(self, info: Any) -> None:
         self.cell = cell_key(info.raw_cell)
@@ -170,6 +171,7 @@ class Recorder:
             "cell": self.cell, "line": lineno, "test": text, "identity": identity,
             "kinds": kinds, "evaluations": 0, "survived": [], "raised": []})
         rec["evaluations"] += 1
+        self.changed = True
         for i in range(0 if identity else len(kinds)):
             if not any(self._fails(test, (i, outcome), rec) for outcome in (False, True)):
                 if i not in rec["survived"]:
@@ -187,8 +189,10 @@ class Recorder:
             return True
 
     def post_run_cell(self, result: Any) -> None:
-        if not self.records:
+        """Write the verdicts after a cell that checked something (not after every cell)."""
+        if not self.changed:
             return
+        self.changed = False
         tmp = self.path.with_suffix(".tmp")
         tmp.write_text(json.dumps(list(self.records.values())), encoding="utf-8")
         os.replace(tmp, self.path)
