@@ -49,11 +49,15 @@ def _stderr(text: str) -> str:
 
 
 def _entries(output: dict) -> list[str]:
+    """An output's compared text. A stream's blank lines are not compared: when
+    the kernel splits a printed line from its newline into two messages,
+    myst-nb's merge of the two for the page adds a blank line."""
     kind = output.get("output_type")
     if kind == "stream" and output.get("name") == "stderr":
         return [f"stderr:\n{_stderr(_text(output.get('text', '')))}"]
     if kind == "stream":
-        return [f"{output.get('name', 'stdout')}:\n{_text(output.get('text', ''))}"]
+        text = re.sub(r"\n\s*\n", "\n", _text(output.get("text", "")))
+        return [f"{output.get('name', 'stdout')}:\n{text}"]
     if kind == "error":
         return [f"error: {output.get('ename')}: {output.get('evalue')}"]
     data = output.get("data", {})
